@@ -1,0 +1,117 @@
+"""The two adapters of the insertion task, built from primitives and procedural convex meshes.
+
+PegAdapter: welded plate, four stands and four chamfered pins (Ø10 mm).
+HoleAdapter: a light bar with two handles and four flaps, each flap a ring of convex boxes
+around an Ø11 mm hole, so MuJoCo collides with a real hole (1 mm diametral clearance).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from dm_control import composer, mjcf
+
+from bimanual.config import HoleAdapterConfig, PegAdapterConfig
+from bimanual.scene.collision import ENVIRONMENT, OBJECT
+
+
+def pin_vertices(cfg: PegAdapterConfig) -> np.ndarray:
+    """Vertices of one convex pin: straight shank, chamfer to a smaller radius, cone tip."""
+    n = cfg.pin_segments
+    z0 = cfg.stand_height  # the pin starts on the stand top (relative to the plate top)
+    rings = [
+        (cfg.pin_radius, z0),
+        (cfg.pin_radius, z0 + cfg.pin_shank),
+        (cfg.chamfer_radius, z0 + cfg.pin_shank + cfg.chamfer_height),
+    ]
+    verts = []
+    for r, z in rings:
+        for k in range(n):
+            a = 2 * math.pi * k / n
+            verts.append([r * math.cos(a), r * math.sin(a), z])
+    verts.append([0.0, 0.0, z0 + cfg.pin_shank + cfg.chamfer_height + cfg.tip_height])
+    return np.asarray(verts)
+
+
+class PegAdapter(composer.Entity):
+    def _build(self, cfg: PegAdapterConfig):
+        model = mjcf.RootElement(model="peg_adapter")
+        self._mjcf_root = model
+        sx, sy, sz = cfg.plate_size
+        top = sz
+        body = model.worldbody.add("body", name="body")
+        common = dict(friction=cfg.friction, rgba=[0.55, 0.55, 0.6, 1], **ENVIRONMENT)
+        body.add("geom", name="plate", type="box", size=[sx / 2, sy / 2, sz / 2],
+                 pos=[0, 0, sz / 2], **common)
+        mesh = model.asset.add("mesh", name="pin", vertex=pin_vertices(cfg).ravel().tolist())
+        self.pins = []
+        for i, (x, y) in enumerate(cfg.pin_xy):
+            body.add("geom", name=f"stand{i}", type="cylinder",
+                     size=[cfg.stand_radius, cfg.stand_height / 2],
+                     pos=[x, y, top + cfg.stand_height / 2], **common)
+            self.pins.append(body.add("geom", name=f"pin{i}", type="mesh", mesh=mesh,
+                                      pos=[x, y, top], **dict(common, rgba=[0.8, 0.6, 0.2, 1])))
+        self.body = body
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
+
+
+def hole_ring_boxes(cfg: HoleAdapterConfig):
+    """(pos, half-size, yaw) of the boxes that tile one flap around its hole, flap frame.
+
+    A ring of `ring_pieces` boxes whose inner faces sit at the hole radius, then four strips
+    that fill the square flap outside a square inscribed in the ring.
+    """
+    fx, fy, fz = (s / 2 for s in cfg.flap_size)
+    n = cfg.ring_pieces
+    r_in, r_out = cfg.hole_radius, cfg.ring_outer_radius
+    half_tangential = r_out * math.tan(math.pi / n)
+    pieces = []
+    for k in range(n):
+        a = 2 * math.pi * k / n
+        rc = (r_in + r_out) / 2
+        pieces.append(([rc * math.cos(a), rc * math.sin(a), fz],
+                       [(r_out - r_in) / 2, half_tangential, fz], a))
+    inner = r_out / math.sqrt(2.0)  # square covered by the ring
+    strip = (fy - inner) / 2
+    pieces.append(([0, inner + strip, fz], [fx, strip, fz], 0.0))
+    pieces.append(([0, -inner - strip, fz], [fx, strip, fz], 0.0))
+    side = (fx - inner) / 2
+    pieces.append(([inner + side, 0, fz], [side, inner, fz], 0.0))
+    pieces.append(([-inner - side, 0, fz], [side, inner, fz], 0.0))
+    return pieces
+
+
+class HoleAdapter(composer.Entity):
+    def _build(self, cfg: HoleAdapterConfig):
+        model = mjcf.RootElement(model="hole_adapter")
+        self._mjcf_root = model
+        body = model.worldbody.add("body", name="body")
+        bx, by, bz = cfg.bar_size
+        # an explicit inertial: the plastic part is light and long (COM at the bar's centre)
+        ixx = cfg.mass * (by ** 2 + bz ** 2) / 12
+        iyy = cfg.mass * (bx ** 2 + bz ** 2) / 12
+        izz = cfg.mass * (bx ** 2 + by ** 2) / 12
+        body.add("inertial", pos=[0, 0, bz / 2], mass=cfg.mass, diaginertia=[ixx, iyy, izz])
+        common = dict(friction=cfg.friction, solref=cfg.solref, rgba=[0.2, 0.6, 0.3, 1], **OBJECT)
+        body.add("geom", name="bar", type="box", size=[bx / 2, by / 2, bz / 2], pos=[0, 0, bz / 2],
+                 **common)
+        hx, hy, hz = cfg.handle_size
+        self.handles = {}
+        for side, y in (("left", cfg.handle_y_left), ("right", cfg.handle_y_right)):
+            self.handles[side] = body.add(
+                "geom", name=f"handle_{side}", type="box", size=[hx / 2, hy / 2, hz / 2],
+                pos=[0, y, cfg.handle_z + hz / 2], **common)
+        self.hole_geoms = []
+        for i, (x, y) in enumerate(cfg.hole_xy):
+            for j, (p, s, yaw) in enumerate(hole_ring_boxes(cfg)):
+                self.hole_geoms.append(body.add(
+                    "geom", name=f"flap{i}_{j}", type="box", size=s,
+                    pos=[x + p[0], y + p[1], p[2]], euler=[0, 0, yaw], **common))
+        self.body = body
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
