@@ -1,0 +1,53 @@
+"""bimanual: the four-peg bimanual insertion benchmark (scene, controller, task, TorchRL env).
+
+    from bimanual import make_env
+    env = make_env("zero_noise")          # or "low_noise", "high_noise"
+    td = env.rollout(10)
+"""
+from __future__ import annotations
+
+# torch before MuJoCo's renderer: the other order can crash (Mesa llvmpipe vs triton)
+import torch  # noqa: F401
+
+from bimanual.config import EnvConfig, env_levels, load_env_config, validate_env_config
+
+__all__ = ["make_env", "EnvConfig", "env_levels", "load_env_config"]
+
+
+def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = None,
+             horizon: int | str = "eval", seed: int | None = None, demos=None,
+             overrides: list[str] | None = None, device: str = "cpu", progress: bool = True):
+    """A TorchRL env of the task at a noise level.
+
+    noise: a level name (`env_levels()`) or a ready `EnvConfig`.
+    num_envs: step that many simulations in one env (batch_size [num_envs]); None: unbatched.
+    horizon: "eval" (2400 steps), "train" (1600) or a step count.
+    demos: original demos (list or `.npz` path) whose post-grasp states start the episodes;
+        default: a small cached pool generated on first use.
+    overrides: Hydra-style `key=value` strings on the env config, e.g. ["controller.kp=25"].
+    """
+    from bimanual.demos import OriginalDemo, default_start_demos, load_demos
+    from bimanual.env import BimanualEnv
+
+    if isinstance(noise, EnvConfig):
+        cfg = validate_env_config(noise)
+        if overrides:
+            raise ValueError("give overrides with a level name, or edit the EnvConfig directly")
+    else:
+        cfg = load_env_config(noise, overrides)
+    if horizon == "eval":
+        steps = cfg.task.eval_horizon
+    elif horizon == "train":
+        steps = cfg.task.train_horizon
+    elif isinstance(horizon, int) and horizon >= 1:
+        steps = horizon
+    else:
+        raise ValueError(f"horizon must be 'eval', 'train' or a positive int; got {horizon!r}")
+    if demos is None:
+        demos = default_start_demos(cfg, progress=progress)
+    elif not isinstance(demos, (list, tuple)):
+        demos = load_demos(demos)
+    if not all(isinstance(d, OriginalDemo) for d in demos):
+        raise TypeError("demos must be OriginalDemo objects or a path to an original-demo .npz")
+    return BimanualEnv(cfg, list(demos), num_envs=num_envs, horizon=steps, seed=seed,
+                       device=device)

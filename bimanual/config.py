@@ -274,3 +274,68 @@ class EnvConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     num_start_states: int = 8  # post-grasp start states drawn from when no demo set is given
     cache_dir: str = "data/start_states"
+
+
+# -------------------------------------------------------------------------------------- loading
+CONF_DIR = __import__("pathlib").Path(__file__).resolve().parents[1] / "conf"
+
+
+def env_levels() -> list[str]:
+    """The selectable environments: every `conf/env/*.yaml` except the shared `base`."""
+    return sorted(p.stem for p in (CONF_DIR / "env").glob("*.yaml") if p.stem != "base")
+
+
+def validate_env_config(cfg) -> EnvConfig:
+    """Merge a (possibly partial) env config onto the typed schema; unknown keys or wrong
+    types raise with the offending key named."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    schema = OmegaConf.structured(EnvConfig)
+    try:
+        merged = OmegaConf.merge(schema, cfg)
+    except OmegaConfBaseException as err:
+        raise ValueError(f"invalid environment config: {err}") from err
+    obj: EnvConfig = OmegaConf.to_object(merged)
+    _check_ranges(obj)
+    return obj
+
+
+def _check_ranges(c: EnvConfig) -> None:
+    def need(ok: bool, key: str, why: str):
+        if not ok:
+            raise ValueError(f"invalid environment config: {key} {why}")
+
+    p = c.scene.physics
+    need(p.timestep > 0, "scene.physics.timestep", "must be > 0")
+    need(p.n_substeps >= 1, "scene.physics.n_substeps", "must be >= 1")
+    need(c.task.train_horizon >= 1 and c.task.eval_horizon >= 1, "task.*_horizon", "must be >= 1")
+    need(0 < c.task.ewma_alpha <= 1, "task.ewma_alpha", "must be in (0, 1]")
+    need(c.num_start_states >= 1, "num_start_states", "must be >= 1")
+    for name in ("action", "observation"):
+        n = getattr(c.noise, name)
+        need(n.rpy_deg >= 0 and n.bias >= 0, f"noise.{name}", "rpy_deg and bias must be >= 0")
+        need(len(n.scale) == 2 and n.scale[0] <= n.scale[1], f"noise.{name}.scale",
+             "must be [low, high] with low <= high")
+
+
+def load_env_config(name: str = "zero_noise", overrides: list[str] | None = None) -> EnvConfig:
+    """Compose `conf/env/<name>.yaml` (with its defaults) plus Hydra-style overrides."""
+    levels = env_levels()
+    if name not in levels:
+        raise ValueError(f"unknown environment {name!r}; valid ones: {', '.join(levels)} "
+                         f"(files in {CONF_DIR / 'env'})")
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    # a primary config inside a group lands under the group's package: prefix overrides with it
+    ov = [o if o.startswith(("env.", "+env.", "~env.")) else f"env.{o}" for o in overrides or []]
+    try:
+        if GlobalHydra.instance().is_initialized():
+            cfg = compose(config_name=f"env/{name}", overrides=ov)
+        else:
+            with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+                cfg = compose(config_name=f"env/{name}", overrides=ov)
+    except Exception as err:  # hydra's composition errors name the bad override
+        raise ValueError(f"bad environment override in {overrides}: {err}") from err
+    return validate_env_config(cfg.env)

@@ -107,3 +107,44 @@ def load_demos(path: str | os.PathLike) -> list[OriginalDemo]:
     except (OSError, EOFError, KeyError) as err:  # zip damage surfaces as these
         raise ValueError(f"{path} is not a readable original-demo file ({err}); "
                          f"delete it and generate it again") from err
+
+
+def config_fingerprint(cfg) -> str:
+    """Hash of everything that shapes a demo (scene, controller, task, grip): a cache key and
+    the identity that datasets are checked against."""
+    import hashlib
+    import json
+    from dataclasses import asdict
+
+    payload = {k: asdict(getattr(cfg, k)) for k in ("scene", "controller", "task")}
+    payload["grip"] = [cfg.noise.strong_grip, cfg.noise.strong_grip_factor]
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def generate_demos(cfg, seeds, progress: bool = True) -> list[OriginalDemo]:
+    """Run the scripted pick-up and transfer once per seed (one simulation, sequential)."""
+    from tqdm import tqdm
+
+    from bimanual.expert import WaypointExpert
+    from bimanual.sim import Simulation
+
+    expert = WaypointExpert(Simulation(cfg.scene), cfg)
+    return [expert.original_demo(int(s))
+            for s in tqdm(list(seeds), desc="original demos", disable=not progress, leave=False)]
+
+
+def default_start_demos(cfg, progress: bool = True) -> list[OriginalDemo]:
+    """A small cached pool of original demos, for environments made without a demo set."""
+    root = Path(cfg.cache_dir)
+    if not root.is_absolute():
+        from bimanual.config import CONF_DIR
+        root = CONF_DIR.parent / root
+    path = root / f"starts_{config_fingerprint(cfg)}_{cfg.num_start_states}.npz"
+    if path.exists():
+        try:
+            return load_demos(path)
+        except ValueError:
+            pass  # a damaged cache is rebuilt below
+    demos = generate_demos(cfg, range(10_000, 10_000 + cfg.num_start_states), progress)
+    save_demos(demos, path)
+    return demos

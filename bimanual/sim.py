@@ -16,10 +16,10 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 class Simulation:
-    def __init__(self, cfg: SceneConfig, scene: Scene | None = None):
+    def __init__(self, cfg: SceneConfig, scene: Scene | None = None, physics=None):
         self.cfg = cfg
         self.scene = scene or Scene(cfg)
-        self.physics = mjcf.Physics.from_mjcf_model(self.scene.arena.mjcf_model)
+        self.physics = physics or mjcf.Physics.from_mjcf_model(self.scene.arena.mjcf_model)
         self.model: mujoco.MjModel = self.physics.model.ptr
         self.data: mujoco.MjData = self.physics.data.ptr
         bind = self.physics.bind

@@ -1,0 +1,131 @@
+"""TorchRL adapter: a lean `EnvBase` over one or several simulations of the task.
+
+TorchRL's `DMControlWrapper` rejects composer environments and would add ~0.8 ms a step, so
+this adapter drives `QuadInsert` directly. With `num_envs=n` one env steps n simulations
+(batch_size [n]): evaluation and collection then pay TorchRL's per-call overhead once per
+batch, not once per simulation.
+
+Keys: `observation` (36, float32), `action` (18), `reward`, `done`/`terminated`/`truncated`,
+`success` (the insertion test), `unstable` (the physics diverged: the episode ends and the next
+reset restores a clean state).
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.data import Binary
+from torchrl.envs import EnvBase
+
+from bimanual.config import EnvConfig
+from bimanual.demos import OriginalDemo
+from bimanual.sim import Simulation
+from bimanual.task import ACT_DIM, OBS_DIM, QuadInsert
+
+
+def validate_action(action: np.ndarray, batch: int) -> np.ndarray:
+    """(batch, 18) float64 or a ValueError that names the problem; nothing reaches physics."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (batch, ACT_DIM) and not (batch == 1 and a.shape == (ACT_DIM,)):
+        raise ValueError(f"action must have shape ({batch}, {ACT_DIM}) (per arm: 6-D rotation, "
+                         f"then velocity; left arm first); got {tuple(a.shape)}")
+    a = a.reshape(batch, ACT_DIM)
+    if not np.isfinite(a).all():
+        bad = np.argwhere(~np.isfinite(a))[:4].tolist()
+        raise ValueError(f"action contains NaN or inf at (env, index) {bad}; nothing was applied")
+    return a
+
+
+class BimanualEnv(EnvBase):
+    def __init__(self, cfg: EnvConfig, demos: list[OriginalDemo], num_envs: int | None = None,
+                 horizon: int | None = None, seed: int | None = None, device: str = "cpu"):
+        if not demos:
+            raise ValueError("BimanualEnv needs at least one original demo to start episodes from")
+        batch = torch.Size([num_envs]) if num_envs else torch.Size([])
+        super().__init__(device=device, batch_size=batch)
+        self.cfg = cfg
+        self.demos = list(demos)
+        self.n = num_envs or 1
+        self.horizon = int(horizon or cfg.task.eval_horizon)
+        base = Simulation(cfg.scene)
+        sims = [base] + [Simulation(cfg.scene, base.scene) for _ in range(self.n - 1)]
+        self.tasks = [QuadInsert(s, cfg, np.random.default_rng()) for s in sims]
+        self._obs = np.zeros((self.n, OBS_DIM))
+        self._rew = np.zeros((self.n, 1))
+        self._flags = np.zeros((self.n, 4), dtype=bool)  # terminated, truncated, success, unstable
+        self._make_specs()
+        self._set_seed(seed)
+
+    def _make_specs(self):
+        b = self.batch_size
+        self.observation_spec = Composite(
+            observation=Unbounded((*b, OBS_DIM), dtype=torch.float32),
+            success=Binary(n=1, shape=(*b, 1), dtype=torch.bool),
+            unstable=Binary(n=1, shape=(*b, 1), dtype=torch.bool),
+            shape=b,
+        )
+        self.action_spec = Bounded(-100.0, 100.0, (*b, ACT_DIM), dtype=torch.float32)
+        self.reward_spec = Unbounded((*b, 1), dtype=torch.float32)
+        flag = lambda: Binary(n=1, shape=(*b, 1), dtype=torch.bool)  # noqa: E731
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=b)
+
+    # --------------------------------------------------------------------------- seeding
+    def _set_seed(self, seed: int | None):
+        ss = np.random.SeedSequence(seed)
+        children = ss.spawn(self.n + 1)
+        self._rng = np.random.default_rng(children[0])
+        for task, child in zip(self.tasks, children[1:]):
+            rng = np.random.default_rng(child)
+            task.rng = rng
+            task.noise.rng = rng
+        return seed
+
+    # ----------------------------------------------------------------------------- core
+    def _pack(self, reward: bool) -> TensorDict:
+        b = self.batch_size
+        f = torch.from_numpy(self._flags.copy())
+        out = {
+            "observation": torch.from_numpy(self._obs.astype(np.float32)).reshape(*b, OBS_DIM),
+            "terminated": f[:, 0:1].reshape(*b, 1),
+            "truncated": f[:, 1:2].reshape(*b, 1),
+            "done": (f[:, 0:1] | f[:, 1:2]).reshape(*b, 1),
+            "success": f[:, 2:3].reshape(*b, 1),
+            "unstable": f[:, 3:4].reshape(*b, 1),
+        }
+        if reward:
+            out["reward"] = torch.from_numpy(self._rew.astype(np.float32)).reshape(*b, 1)
+        return TensorDict(out, batch_size=b, device=self.device)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = np.ones(self.n, dtype=bool)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict["_reset"].reshape(self.n).cpu().numpy()
+        for i in np.flatnonzero(mask):
+            demo = self.demos[int(self._rng.integers(len(self.demos)))]
+            self._obs[i] = self.tasks[i].reset(demo)
+            self._flags[i] = False
+        return self._pack(reward=False)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        actions = validate_action(tensordict["action"].detach().cpu().numpy(), self.n)
+        for i, task in enumerate(self.tasks):
+            task.step(actions[i])
+            if task.unstable:
+                self._rew[i] = 0.0  # keep the last finite observation
+                self._flags[i] = (True, False, False, True)
+                continue
+            self._obs[i] = task.observe()
+            self._rew[i] = task.reward()
+            self._flags[i] = (task.success, task.t >= self.horizon and not task.success,
+                              task.success, False)
+        return self._pack(reward=True)
+
+    # ------------------------------------------------------------------------ extras
+    def render(self, index: int = 0, camera: str = "front", width: int | None = None,
+               height: int | None = None) -> np.ndarray:
+        """Offscreen RGB frame (H, W, 3) of simulation `index` (set MUJOCO_GL=egl headless)."""
+        sc = self.cfg.scene
+        physics = self.tasks[index].sim.physics
+        return physics.render(height or sc.render_height, width or sc.render_width,
+                              camera_id=f"{camera}")

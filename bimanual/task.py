@@ -1,0 +1,264 @@
+"""The four-peg insertion task: action -> targets -> OSC, observation, reward, success.
+
+`QuadInsert` is the task logic on one simulation, written for speed (it is the hot path of
+every rollout). `QuadInsertTask` exposes the same logic as a dm_control composer `Task`
+(observables, reward, termination) for users of the dm_control ecosystem; the TorchRL
+adapter (`bimanual.env`) drives `QuadInsert` directly, without composer's per-step overhead.
+
+Observation (36 = 2 x 18, left arm first), per arm: 6-D rotation of q_goal * q^-1, goal minus
+flange position, cube root of (pin point - hole point), EWMA of world force and torque.
+Action (18), per arm: 6-D delta rotation, then a velocity (m/s); the targets are the measured
+pose advanced by the delta rotation and by dt * velocity.
+"""
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from dm_control import composer
+from dm_control.composer.observation import observable
+
+from bimanual.config import EnvConfig
+from bimanual.controller import OperationalSpaceController
+from bimanual.demos import OriginalDemo
+from bimanual.noise import NoiseModel
+from bimanual.scene import Scene
+from bimanual.sim import Simulation
+
+OBS_DIM, ACT_DIM = 36, 18
+
+
+def decode_action(action: np.ndarray, out_quat: np.ndarray) -> int:
+    """Gram-Schmidt 6-D -> quaternion for both arms into out_quat (2, 4); returns how many
+    rotations were invalid (all-zero or degenerate) and mapped to the identity."""
+    invalid = 0
+    mat = np.empty(9)
+    for i in range(2):
+        a = action[9 * i:9 * i + 6]
+        a1 = np.array((a[0], a[2], a[4]))
+        a2 = np.array((a[1], a[3], a[5]))
+        n1 = math.sqrt(a1 @ a1)
+        if n1 < 1e-9:
+            out_quat[i] = (1.0, 0.0, 0.0, 0.0)
+            invalid += 1
+            continue
+        b1 = a1 / n1
+        a2 = a2 - (b1 @ a2) * b1
+        n2 = math.sqrt(a2 @ a2)
+        if n2 < 1e-9:
+            out_quat[i] = (1.0, 0.0, 0.0, 0.0)
+            invalid += 1
+            continue
+        b2 = a2 / n2
+        b3 = np.cross(b1, b2)
+        mat[0::3], mat[1::3], mat[2::3] = b1, b2, b3
+        mujoco.mju_mat2Quat(out_quat[i], mat)
+    return invalid
+
+
+def encode_rotation(quat: np.ndarray, out: np.ndarray) -> None:
+    """6-D encoding (first two matrix columns, row-major) of one quaternion into out (6,)."""
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, quat)
+    out[0], out[1], out[2], out[3], out[4], out[5] = mat[0], mat[1], mat[3], mat[4], mat[6], mat[7]
+
+
+class QuadInsert:
+    """Episode logic on one `Simulation`. Not thread-safe; one instance per simulation."""
+
+    def __init__(self, sim: Simulation, cfg: EnvConfig, rng: np.random.Generator):
+        self.sim = sim
+        self.cfg = cfg
+        self.rng = rng
+        self.osc = OperationalSpaceController(sim, cfg.controller)
+        self.noise = NoiseModel(cfg.noise, rng)
+        g = cfg.scene.gripper
+        self.grip_force = g.close_force * (cfg.noise.strong_grip_factor if cfg.noise.strong_grip
+                                           else 1.0)
+        s = cfg.task.success
+        self._pin_local = np.array([[x, y, s.seated_dz] for x, y in s.points])
+        self._hole_local = np.array([[x, y, 0.0] for x, y in s.points])
+        self.demo: OriginalDemo | None = None
+        self.t = 0
+        self.ewma = np.zeros((2, 6))
+        self.phase_inserting = False
+        self.success = False
+        self.unstable = False
+        self.invalid_rotations = 0
+        self._tq = np.zeros((2, 4))
+        self._dq = np.zeros((2, 4))
+        self._obs = np.zeros(OBS_DIM)
+        self._v = np.zeros(3)
+        self._tmpq = np.zeros(4)
+
+    # ---------------------------------------------------------------------------- episode
+    def reset(self, demo: OriginalDemo) -> np.ndarray:
+        if demo.grasp_state is None:
+            raise ValueError(f"original demo (seed {demo.seed}) has no saved post-grasp state; "
+                             "build its start state with bimanual.demos before using it")
+        self.demo = demo
+        self.sim.set_state(demo.grasp_state)
+        self.t = 0
+        self.phase_inserting = False
+        self.success = False
+        self.unstable = False
+        self.noise.new_episode()
+        self.ewma = self.noise.wrench(self.sim.wrench_world())
+        return self.observe()
+
+    def step(self, action: np.ndarray) -> None:
+        """One control step of an 18-D action (validated by the caller)."""
+        self.command(action)
+        self.sim.step()
+        self.after_physics()
+
+    def command(self, action: np.ndarray) -> None:
+        """Decode the action into flange targets and write the OSC torques (held for the
+        substeps): targets = measured pose advanced by the delta rotation and dt * velocity."""
+        self.invalid_rotations += decode_action(action, self._dq)
+        self.command_targets(self._dq, np.stack([action[6:9], action[15:18]]))
+
+    def command_targets(self, dquat: np.ndarray, velocity: np.ndarray) -> None:
+        sim = self.sim
+        d = sim.data
+        fb = sim.flange_bodies
+        tp = d.xpos[fb] + sim.control_dt * velocity
+        for i in range(2):
+            mujoco.mju_mulQuat(self._tq[i], dquat[i], d.xquat[fb[i]])
+        self.osc.compute(tp, self._tq)
+        sim.set_gripper_force(self.grip_force)
+
+    def after_physics(self) -> None:
+        self.t += 1
+        if self.sim.is_unstable():
+            self.unstable = True
+            return
+        a = self.cfg.task.ewma_alpha
+        self.ewma += a * (self.noise.wrench(self.sim.wrench_world()) - self.ewma)
+        self._update_phase()
+
+    # ------------------------------------------------------------------------ features
+    def key_points(self):
+        """(pin points (2, 3), hole points (2, 3)) in the world frame, true state."""
+        d = self.sim.data
+        pegs = self.sim.peg_body
+        obj = self.sim.object_body
+        pins = d.xpos[pegs] + self._pin_local @ d.xmat[pegs].reshape(3, 3).T
+        holes = d.xpos[obj] + self._hole_local @ d.xmat[obj].reshape(3, 3).T
+        return pins, holes
+
+    def inserted(self) -> bool:
+        s = self.cfg.task.success
+        pins, holes = self.key_points()
+        e = np.abs(pins - holes)
+        return bool((e[:, :2] < s.tol_xy).all() and (e[:, 2] < s.tol_z).all())
+
+    def _update_phase(self) -> None:
+        if self.inserted():
+            self.phase_inserting = True
+            self.success = True
+            return
+        if self.phase_inserting:
+            return
+        s = self.cfg.task.success
+        if self.t * self.sim.control_dt <= s.min_time:
+            return
+        d = self.sim.data
+        gp, gq = self.demo.goal_pos, self.demo.goal_quat
+        for i, b in enumerate(self.sim.flange_bodies):
+            if np.linalg.norm(d.xpos[b] - gp[i]) >= s.hover_pos_tol:
+                return
+            mujoco.mju_negQuat(self._tmpq, gq[i])
+            q = np.empty(4)
+            mujoco.mju_mulQuat(q, d.xquat[b], self._tmpq)
+            if np.linalg.norm(q[1:]) >= s.hover_rot_tol:
+                return
+        self.phase_inserting = True
+
+    def observe(self) -> np.ndarray:
+        sim = self.sim
+        obs = self._obs
+        pos, quat = self.noise.flange(sim.data.xpos[sim.flange_bodies], sim.data.xquat[sim.flange_bodies])
+        gp, gq = self.demo.goal_pos, self.demo.goal_quat
+        pins, holes = self.key_points()
+        peg = self.noise.peg_features(np.cbrt(pins - holes))
+        q = np.empty(4)
+        for i in range(2):
+            o = 18 * i
+            mujoco.mju_negQuat(self._tmpq, quat[i])
+            mujoco.mju_mulQuat(q, gq[i], self._tmpq)
+            encode_rotation(q, obs[o:o + 6])
+            obs[o + 6:o + 9] = gp[i] - pos[i]
+            obs[o + 9:o + 12] = peg[i]
+            obs[o + 12:o + 18] = self.ewma[i]
+        return obs.copy()
+
+    def reward(self) -> float:
+        r = self.cfg.task.reward
+        d = self.sim.data
+        ref_p, ref_q = self.demo.reference(self.t)
+        total = 0.0
+        q = np.empty(4)
+        for i, b in enumerate(self.sim.flange_bodies):
+            dp = d.xpos[b] - ref_p[i]
+            mujoco.mju_negQuat(self._tmpq, d.xquat[b])
+            mujoco.mju_mulQuat(q, ref_q[i], self._tmpq)
+            v = q[1:]
+            total += (np.exp(-r.pos_scale * dp * dp).sum()
+                      + np.exp(-r.quat_scale * v * v).sum()) / 6.0 - r.time_penalty
+        if self.success:
+            total += r.success_bonus
+        return float(total)
+
+
+class QuadInsertTask(composer.Task):
+    """The same task as a dm_control composer Task (`composer.Environment(task)` works)."""
+
+    def __init__(self, cfg: EnvConfig, demos: list[OriginalDemo], horizon: int | None = None):
+        self._cfg = cfg
+        self._demos = demos
+        self._scene = Scene(cfg.scene)
+        self._horizon = horizon or cfg.task.eval_horizon
+        self._logic: QuadInsert | None = None
+        self.set_timesteps(control_timestep=cfg.scene.physics.timestep * cfg.scene.physics.n_substeps,
+                           physics_timestep=cfg.scene.physics.timestep)
+        self._obs = observable.Generic(lambda physics: self._logic.observe())
+        self._obs.enabled = True
+
+    @property
+    def root_entity(self):
+        return self._scene.arena
+
+    @property
+    def task_observables(self):
+        return {"observation": self._obs}
+
+    def action_spec(self, physics):
+        from dm_env import specs
+        return specs.BoundedArray((ACT_DIM,), np.float64, -100.0, 100.0, name="action")
+
+    def _ensure_logic(self, physics, random_state):
+        if self._logic is None or self._logic.sim.physics is not physics:
+            sim = Simulation(self._cfg.scene, self._scene, physics=physics)
+            self._logic = QuadInsert(sim, self._cfg, np.random.default_rng(random_state.randint(2**31)))
+
+    def initialize_episode(self, physics, random_state):
+        self._ensure_logic(physics, random_state)
+        self._logic.reset(self._demos[random_state.randint(len(self._demos))])
+
+    def before_step(self, physics, action, random_state):
+        self._logic.command(np.asarray(action, dtype=float))
+
+    def after_step(self, physics, random_state):
+        self._logic.after_physics()
+
+    def get_reward(self, physics):
+        return self._logic.reward()
+
+    def should_terminate_episode(self, physics):
+        lg = self._logic
+        return lg.success or lg.unstable or lg.t >= self._horizon
+
+    def get_discount(self, physics):
+        return 0.0 if (self._logic.success or self._logic.unstable) else 1.0
