@@ -6,8 +6,10 @@
 """
 from __future__ import annotations
 
-# torch before MuJoCo's renderer: the other order can crash (Mesa llvmpipe vs triton)
+# torch and torchrl (which pulls in triton) before anything loads MuJoCo's EGL/OSMesa
+# renderer through dm_control: the other order segfaults (Mesa llvmpipe vs triton)
 import torch  # noqa: F401
+import torchrl  # noqa: F401
 
 from bimanual.config import EnvConfig, env_levels, load_env_config, validate_env_config
 

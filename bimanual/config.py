@@ -199,8 +199,9 @@ class PickupConfig:
     open_time: float = 0.1
     squeeze_time: float = 0.6
     waypoint_min_steps: int = 25
-    waypoint_tolerance: float = 0.06  # summed pose error (m + rad) that ends a waypoint
-    waypoint_velocity_tolerance: float = 0.02
+    waypoint_tolerance: float = 0.01  # summed flange position error (m) that ends a waypoint
+    waypoint_rot_tolerance: float = 0.1  # and each flange's rotation error (rad)
+    waypoint_velocity_tolerance: float = 0.02  # and each flange's speed (m/s, rad/s)
     waypoint_max_time: float = 8.0  # simulated seconds
     transfer_max_time: float = 12.0
 
@@ -235,6 +236,28 @@ class TaskConfig:
     pickup: PickupConfig = field(default_factory=PickupConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     success: SuccessConfig = field(default_factory=SuccessConfig)
+
+
+# --------------------------------------------------------------------------------------- expert
+@dataclass
+class PIDConfig:
+    p: float = 50.0
+    i: float = 0.5
+    d: float = 5.0
+    integral_clamp: float = 0.5  # per-component clamp of the summed error
+
+
+@dataclass
+class ExpertConfig:
+    """The two-stage expert of paper Alg. 1 (ref §3.2): path following, then insertion."""
+
+    path: PIDConfig = field(default_factory=PIDConfig)
+    insert: PIDConfig = field(default_factory=lambda: PIDConfig(p=10.0, i=0.01, d=0.5))
+    insert_pre_gain: List[float] = field(default_factory=lambda: [10.0, 10.0, 1.0])
+    # integral on the object-to-object rotation error during insertion (0 = the reference);
+    # it removes the steady tilt the load puts on the compliant wrists
+    insert_rot_i: float = 0.0
+    insert_rot_clamp: float = 0.2
 
 
 # ---------------------------------------------------------------------------------------- noise
@@ -272,6 +295,7 @@ class EnvConfig:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
+    expert: ExpertConfig = field(default_factory=ExpertConfig)
     num_start_states: int = 8  # post-grasp start states drawn from when no demo set is given
     cache_dir: str = "data/start_states"
 

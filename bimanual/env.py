@@ -84,17 +84,19 @@ class BimanualEnv(EnvBase):
     # ----------------------------------------------------------------------------- core
     def _pack(self, reward: bool) -> TensorDict:
         b = self.batch_size
-        f = torch.from_numpy(self._flags.copy())
+        f = torch.tensor(self._flags)  # copies: the buffers are reused next step
+        if not b:
+            f = f[0]
         out = {
-            "observation": torch.from_numpy(self._obs.astype(np.float32)).reshape(*b, OBS_DIM),
-            "terminated": f[:, 0:1].reshape(*b, 1),
-            "truncated": f[:, 1:2].reshape(*b, 1),
-            "done": (f[:, 0:1] | f[:, 1:2]).reshape(*b, 1),
-            "success": f[:, 2:3].reshape(*b, 1),
-            "unstable": f[:, 3:4].reshape(*b, 1),
+            "observation": torch.tensor(self._obs.reshape(*b, OBS_DIM), dtype=torch.float32),
+            "terminated": f[..., 0:1],
+            "truncated": f[..., 1:2],
+            "done": f[..., 0:1] | f[..., 1:2],
+            "success": f[..., 2:3],
+            "unstable": f[..., 3:4],
         }
         if reward:
-            out["reward"] = torch.from_numpy(self._rew.astype(np.float32)).reshape(*b, 1)
+            out["reward"] = torch.tensor(self._rew.reshape(*b, 1), dtype=torch.float32)
         return TensorDict(out, batch_size=b, device=self.device)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:

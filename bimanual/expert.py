@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import mujoco
+
 import numpy as np
 
 from bimanual.config import EnvConfig
@@ -47,6 +49,7 @@ class WaypointExpert:
         self.close_force = g.close_force * (cfg.noise.strong_grip_factor
                                             if cfg.noise.strong_grip else 1.0)
         self.open_force = g.open_force
+        self.on_step = None  # optional callback after every control step (video frames)
 
     # ------------------------------------------------------------------ target construction
     def _frame_targets(self, pos, quat, height, yaw=None):
@@ -59,11 +62,12 @@ class WaypointExpert:
 
     def _converged(self, tp, tq) -> bool:
         p = self.cfg.task.pickup
-        err = self.osc.pose_error(tp, tq)
-        total = sum(np.linalg.norm(err[i:i + 3]) for i in range(0, 12, 3))
-        vel = self.sim.data.cvel[self.sim.flange_bodies]
-        speed = np.abs(vel).max()
-        return total < p.waypoint_tolerance and speed < p.waypoint_velocity_tolerance
+        err = self.osc.pose_error(tp, tq).reshape(2, 2, 3)  # arm, (pos, rot), xyz
+        norms = np.linalg.norm(err, axis=2)
+        speed = np.abs(self.sim.data.cvel[self.sim.flange_bodies]).max()
+        return (norms[:, 0].sum() < p.waypoint_tolerance
+                and norms[:, 1].max() < p.waypoint_rot_tolerance
+                and speed < p.waypoint_velocity_tolerance)
 
     def _run(self, targets, grip, max_time, record=None, fixed_steps=None):
         sim = self.sim
@@ -76,6 +80,8 @@ class WaypointExpert:
             sim.step()
             if sim.is_unstable():
                 raise PickupFailed("the simulation diverged during a waypoint")
+            if self.on_step is not None:
+                self.on_step()
             if record is not None:
                 fp, fq = sim.flange_pos(), sim.flange_quat()
                 record.append(np.concatenate([fp[0], fq[0], fp[1], fq[1]]))
@@ -91,7 +97,6 @@ class WaypointExpert:
         sim.data.qpos[a:a + 3] = pos
         sim.data.qpos[a + 3:a + 7] = quat
         sim.data.qvel[:] = 0.0
-        import mujoco
         mujoco.mj_forward(sim.model, sim.data)
 
     def pick_up(self, start_pos, start_quat, lift_height: float) -> None:
@@ -158,3 +163,89 @@ class WaypointExpert:
                            if handle in (c.geom1, c.geom2) and (c.geom1 in pads or c.geom2 in pads))
             if touching == 0:
                 raise PickupFailed(f"the {side} gripper lost the adapter")
+
+
+class _PID:
+    """PID on a (2, 3) error; the integral is a per-step sum clamped per component and the
+    derivative the difference from the previous error (ref §3.2)."""
+
+    def __init__(self, p, i, d, clamp):
+        self.p, self.i, self.d, self.clamp = p, i, d, clamp
+        self.reset()
+
+    def reset(self):
+        self.integral = np.zeros((2, 3))
+        self.prev = None
+
+    def __call__(self, e: np.ndarray) -> np.ndarray:
+        self.integral = np.clip(self.integral + e, -self.clamp, self.clamp)
+        de = np.zeros_like(e) if self.prev is None else e - self.prev
+        self.prev = e.copy()
+        return self.p * e + self.i * self.integral + self.d * de
+
+
+class PathInsertionExpert:
+    """Paper Alg. 1: PID path following on the time-indexed course, then, once the task's
+    phase flag is set (both flanges at the hover pose, t > 0.5 s), PID on the pin-hole
+    offsets with the object-to-object rotation. Reads true state; returns the 18-D action
+    *with* the env's action noise (what datasets record and DAgger labels)."""
+
+    def __init__(self, task):
+        from bimanual.task import QuadInsert  # noqa: F401  (type only)
+        self.task = task
+        e = task.cfg.expert
+        self.path_pid = _PID(e.path.p, e.path.i, e.path.d, e.path.integral_clamp)
+        self.insert_pid = _PID(e.insert.p, e.insert.i, e.insert.d, e.insert.integral_clamp)
+        self.pre_gain = np.asarray(e.insert_pre_gain, dtype=float)
+        self.rot_integral = np.zeros(3)
+        self._q = np.zeros(4)
+        self._n = np.zeros(4)
+
+    def reset(self) -> None:
+        self.path_pid.reset()
+        self.insert_pid.reset()
+        self.rot_integral[:] = 0.0
+
+    def clean_action(self):
+        """(delta quats (2, 4), velocities (2, 3)) before action noise."""
+        task = self.task
+        d = task.sim.data
+        fb = task.sim.flange_bodies
+        dq = np.empty((2, 4))
+        if not task.phase_inserting:
+            course = task.demo.course
+            k = min(task.t + 1, len(course) - 2)
+            ref_p, ref_q = task.demo.reference(k)
+            vel = self.path_pid(ref_p - d.xpos[fb])
+            for i in range(2):
+                mujoco.mju_negQuat(self._n, d.xquat[fb[i]])
+                mujoco.mju_mulQuat(dq[i], ref_q[i], self._n)
+            return dq, vel
+        pins, holes = task._pins, task._holes
+        vel = self.insert_pid((pins - holes) * self.pre_gain)
+        peg_q = d.xquat[task.sim.peg_body]
+        mujoco.mju_negQuat(self._n, d.xquat[task.sim.object_body])
+        mujoco.mju_mulQuat(self._q, peg_q, self._n)
+        e = task.cfg.expert
+        if e.insert_rot_i > 0:
+            rv = np.zeros(3)
+            mujoco.mju_quat2Vel(rv, self._q, 1.0)
+            self.rot_integral = np.clip(self.rot_integral + rv, -e.insert_rot_clamp / e.insert_rot_i,
+                                        e.insert_rot_clamp / e.insert_rot_i)
+            extra = np.zeros(4)
+            mujoco.mju_axisAngle2Quat(extra, self.rot_integral / (np.linalg.norm(self.rot_integral) + 1e-12),
+                                      e.insert_rot_i * np.linalg.norm(self.rot_integral))
+            mujoco.mju_mulQuat(self._q, extra, self._q.copy())
+        dq[0] = dq[1] = self._q
+        return dq, vel
+
+    def act(self) -> np.ndarray:
+        from bimanual.task import encode_rotation
+
+        dq, vel = self.clean_action()
+        dq, vel = self.task.noise.action(dq, vel)
+        a = np.empty(18)
+        for i in range(2):
+            encode_rotation(dq[i], a[9 * i:9 * i + 6])
+            a[9 * i + 6:9 * i + 9] = vel[i]
+        return a

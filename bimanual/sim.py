@@ -100,7 +100,10 @@ class Simulation:
     def set_gripper_force(self, force: float) -> None:
         self.data.ctrl[self.gripper_actuators] = force
 
+    _DIVERGENCE = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                    mujoco.mjtWarning.mjWARN_BADQPOS)]
+
     def is_unstable(self) -> bool:
-        d = self.data
-        return bool(d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-                    or not np.isfinite(d.qpos).all() or not np.isfinite(d.qvel).all())
+        """MuJoCo flagged a bad state since the last restore (it then resets the data itself)."""
+        w = self.data.warning
+        return any(w[i].number > 0 for i in self._DIVERGENCE) or not np.isfinite(self.data.qvel).all()

@@ -31,30 +31,37 @@ OBS_DIM, ACT_DIM = 36, 18
 
 def decode_action(action: np.ndarray, out_quat: np.ndarray) -> int:
     """Gram-Schmidt 6-D -> quaternion for both arms into out_quat (2, 4); returns how many
-    rotations were invalid (all-zero or degenerate) and mapped to the identity."""
+    rotations were invalid (all-zero or degenerate) and mapped to the identity.
+
+    Scalar math on purpose: for two 3-vectors it is several times faster than numpy calls."""
     invalid = 0
-    mat = np.empty(9)
+    mat = _MAT
     for i in range(2):
-        a = action[9 * i:9 * i + 6]
-        a1 = np.array((a[0], a[2], a[4]))
-        a2 = np.array((a[1], a[3], a[5]))
-        n1 = math.sqrt(a1 @ a1)
+        r00, r01, r10, r11, r20, r21 = action[9 * i:9 * i + 6].tolist()
+        n1 = math.sqrt(r00 * r00 + r10 * r10 + r20 * r20)
         if n1 < 1e-9:
-            out_quat[i] = (1.0, 0.0, 0.0, 0.0)
+            out_quat[i] = _IDENTITY
             invalid += 1
             continue
-        b1 = a1 / n1
-        a2 = a2 - (b1 @ a2) * b1
-        n2 = math.sqrt(a2 @ a2)
+        x0, x1, x2 = r00 / n1, r10 / n1, r20 / n1
+        dot = x0 * r01 + x1 * r11 + x2 * r21
+        y0, y1, y2 = r01 - dot * x0, r11 - dot * x1, r21 - dot * x2
+        n2 = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
         if n2 < 1e-9:
-            out_quat[i] = (1.0, 0.0, 0.0, 0.0)
+            out_quat[i] = _IDENTITY
             invalid += 1
             continue
-        b2 = a2 / n2
-        b3 = np.cross(b1, b2)
-        mat[0::3], mat[1::3], mat[2::3] = b1, b2, b3
+        y0, y1, y2 = y0 / n2, y1 / n2, y2 / n2
+        mat[:] = (x0, y0, x1 * y2 - x2 * y1,
+                  x1, y1, x2 * y0 - x0 * y2,
+                  x2, y2, x0 * y1 - x1 * y0)
         mujoco.mju_mat2Quat(out_quat[i], mat)
     return invalid
+
+
+_MAT = np.empty(9)
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+_VEL_IDX = np.array([6, 7, 8, 15, 16, 17])
 
 
 def encode_rotation(quat: np.ndarray, out: np.ndarray) -> None:
@@ -91,6 +98,10 @@ class QuadInsert:
         self._obs = np.zeros(OBS_DIM)
         self._v = np.zeros(3)
         self._tmpq = np.zeros(4)
+        self._q = np.zeros(4)
+        self._terms = np.zeros((2, 6))
+        r = cfg.task.reward
+        self._scales = np.array([r.pos_scale] * 3 + [r.quat_scale] * 3)
 
     # ---------------------------------------------------------------------------- episode
     def reset(self, demo: OriginalDemo) -> np.ndarray:
@@ -104,8 +115,14 @@ class QuadInsert:
         self.success = False
         self.unstable = False
         self.noise.new_episode()
-        self.ewma = self.noise.wrench(self.sim.wrench_world())
+        self._refresh()
+        self.ewma = self.noise.wrench(self._wrench)
         return self.observe()
+
+    def _refresh(self) -> None:
+        """Read what several consumers need once per physics step: wrench and key points."""
+        self._wrench = self.sim.wrench_world()
+        self._pins, self._holes = self.key_points()
 
     def step(self, action: np.ndarray) -> None:
         """One control step of an 18-D action (validated by the caller)."""
@@ -117,7 +134,7 @@ class QuadInsert:
         """Decode the action into flange targets and write the OSC torques (held for the
         substeps): targets = measured pose advanced by the delta rotation and dt * velocity."""
         self.invalid_rotations += decode_action(action, self._dq)
-        self.command_targets(self._dq, np.stack([action[6:9], action[15:18]]))
+        self.command_targets(self._dq, action[_VEL_IDX].reshape(2, 3))
 
     def command_targets(self, dquat: np.ndarray, velocity: np.ndarray) -> None:
         sim = self.sim
@@ -126,7 +143,7 @@ class QuadInsert:
         tp = d.xpos[fb] + sim.control_dt * velocity
         for i in range(2):
             mujoco.mju_mulQuat(self._tq[i], dquat[i], d.xquat[fb[i]])
-        self.osc.compute(tp, self._tq)
+        self.osc.compute(tp, self._tq, self._wrench)
         sim.set_gripper_force(self.grip_force)
 
     def after_physics(self) -> None:
@@ -134,8 +151,9 @@ class QuadInsert:
         if self.sim.is_unstable():
             self.unstable = True
             return
+        self._refresh()
         a = self.cfg.task.ewma_alpha
-        self.ewma += a * (self.noise.wrench(self.sim.wrench_world()) - self.ewma)
+        self.ewma += a * (self.noise.wrench(self._wrench) - self.ewma)
         self._update_phase()
 
     # ------------------------------------------------------------------------ features
@@ -150,8 +168,7 @@ class QuadInsert:
 
     def inserted(self) -> bool:
         s = self.cfg.task.success
-        pins, holes = self.key_points()
-        e = np.abs(pins - holes)
+        e = np.abs(self._pins - self._holes)
         return bool((e[:, :2] < s.tol_xy).all() and (e[:, 2] < s.tol_z).all())
 
     def _update_phase(self) -> None:
@@ -181,8 +198,7 @@ class QuadInsert:
         obs = self._obs
         pos, quat = self.noise.flange(sim.data.xpos[sim.flange_bodies], sim.data.xquat[sim.flange_bodies])
         gp, gq = self.demo.goal_pos, self.demo.goal_quat
-        pins, holes = self.key_points()
-        peg = self.noise.peg_features(np.cbrt(pins - holes))
+        peg = self.noise.peg_features(np.cbrt(self._pins - self._holes))
         q = np.empty(4)
         for i in range(2):
             o = 18 * i
@@ -195,21 +211,20 @@ class QuadInsert:
         return obs.copy()
 
     def reward(self) -> float:
+        """Per arm: mean of exp(-s_p dx_i^2) and exp(-s_q v_j^2) minus the time penalty; summed
+        over arms, plus the bonus on success (paper eq. R(s, t), ref §4.7)."""
         r = self.cfg.task.reward
         d = self.sim.data
         ref_p, ref_q = self.demo.reference(self.t)
-        total = 0.0
-        q = np.empty(4)
+        q = self._q
+        terms = self._terms
         for i, b in enumerate(self.sim.flange_bodies):
-            dp = d.xpos[b] - ref_p[i]
             mujoco.mju_negQuat(self._tmpq, d.xquat[b])
             mujoco.mju_mulQuat(q, ref_q[i], self._tmpq)
-            v = q[1:]
-            total += (np.exp(-r.pos_scale * dp * dp).sum()
-                      + np.exp(-r.quat_scale * v * v).sum()) / 6.0 - r.time_penalty
-        if self.success:
-            total += r.success_bonus
-        return float(total)
+            terms[i, :3] = d.xpos[b] - ref_p[i]
+            terms[i, 3:] = q[1:]
+        shaped = np.exp(-self._scales * terms * terms).sum() / 6.0 - 2 * r.time_penalty
+        return float(shaped + (r.success_bonus if self.success else 0.0))
 
 
 class QuadInsertTask(composer.Task):
@@ -223,7 +238,8 @@ class QuadInsertTask(composer.Task):
         self._logic: QuadInsert | None = None
         self.set_timesteps(control_timestep=cfg.scene.physics.timestep * cfg.scene.physics.n_substeps,
                            physics_timestep=cfg.scene.physics.timestep)
-        self._obs = observable.Generic(lambda physics: self._logic.observe())
+        self._obs = observable.Generic(
+            lambda physics: self._logic.observe() if self._logic else np.zeros(OBS_DIM))
         self._obs.enabled = True
 
     @property

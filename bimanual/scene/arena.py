@@ -26,7 +26,9 @@ class Arena(composer.Arena):
                             rgba=[0.85, 0.85, 0.8, 1], **ENVIRONMENT)
         model.worldbody.add("light", name="top", pos=[0.2, 0.4, 2.5], dir=[0, 0, -1],
                             directional=True)
-        model.worldbody.add("camera", name="front", pos=[0.25, 1.9, 1.1],
-                            xyaxes=[-1, 0, 0, 0, -0.45, 0.9])
+        model.asset.add("texture", name="sky", type="skybox", builtin="gradient",
+                        rgb1=[0.55, 0.65, 0.8], rgb2=[0.1, 0.1, 0.15], width=64, height=64)
+        model.worldbody.add("camera", name="front", pos=[0.2, 2.1, 1.25],
+                            xyaxes=[-1, 0, 0, 0, -0.555, 0.832])
         model.worldbody.add("camera", name="pegs", pos=[0.1, 1.15, 0.35],
                             xyaxes=[-1, 0, 0, 0, -0.6, 0.8])

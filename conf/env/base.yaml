@@ -1,4 +1,5 @@
-# Shared by every noise level: scene, controller, task (SPEC §2). Typed by bimanual/config.py.
+# Shared by every noise level: scene, controller, task, expert (SPEC §2-§3).
+# Typed and validated by bimanual/config.py (the schema); change numbers here.
 scene:
   physics:
     timestep: 0.003
@@ -117,8 +118,8 @@ task:
     lift_base: 0.27
     lift_extra: 0.08
   pickup: {grasp_y_left: 0.325, grasp_y_right: -0.175, approach_height: 0.3, grasp_height: 0.188, hover_height: 0.3,
-    open_time: 0.1, squeeze_time: 0.6, waypoint_min_steps: 25, waypoint_tolerance: 0.06, waypoint_velocity_tolerance: 0.02,
-    waypoint_max_time: 8.0, transfer_max_time: 12.0}
+    open_time: 0.1, squeeze_time: 0.6, waypoint_min_steps: 25, waypoint_tolerance: 0.01, waypoint_rot_tolerance: 0.1,
+    waypoint_velocity_tolerance: 0.02, waypoint_max_time: 8.0, transfer_max_time: 12.0}
   reward: {pos_scale: 10.0, quat_scale: 10.0, time_penalty: 1.0, success_bonus: 100.0}
   success:
     points:
@@ -130,5 +131,11 @@ task:
     hover_pos_tol: 0.02
     hover_rot_tol: 0.05
     min_time: 0.5
+expert:
+  path: {p: 50.0, i: 0.5, d: 5.0, integral_clamp: 0.5}
+  insert: {p: 10.0, i: 0.01, d: 0.5, integral_clamp: 0.5}
+  insert_pre_gain: [10.0, 10.0, 1.0]
+  insert_rot_i: 0.0
+  insert_rot_clamp: 0.2
 num_start_states: 8
 cache_dir: data/start_states

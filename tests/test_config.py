@@ -1,0 +1,44 @@
+"""Typed configuration: YAML and schema agree; bad values name their key."""
+import pytest
+from omegaconf import OmegaConf
+
+from bimanual.config import CONF_DIR, EnvConfig, env_levels, load_env_config
+
+
+def _keys(d, prefix=""):
+    out = set()
+    for k, v in d.items():
+        out.add(prefix + k)
+        if isinstance(v, dict):
+            out |= _keys(v, prefix + k + ".")
+    return out
+
+
+def test_levels():
+    assert env_levels() == ["high_noise", "low_noise", "zero_noise"]
+
+
+def test_base_yaml_covers_the_whole_schema():
+    base = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "env" / "base.yaml"))
+    schema = OmegaConf.to_container(OmegaConf.structured(EnvConfig))
+    for k in ("noise", "name"):
+        schema.pop(k)
+    assert _keys(base) == _keys(schema)
+
+
+def test_levels_differ_only_in_noise():
+    z, h = load_env_config("zero_noise"), load_env_config("high_noise")
+    assert z.scene == h.scene and z.controller == h.controller and z.task == h.task
+    assert h.noise.action.rpy_deg == 6.5 and h.noise.observation.scale == [0.9, 1.1]
+    assert z.noise.action.bias == 0.0
+
+
+@pytest.mark.parametrize("override,key", [
+    (["controller.kp=fast"], "controller.kp"),
+    (["controller.nope=1"], "controller.nope"),
+    (["task.ewma_alpha=0"], "task.ewma_alpha"),
+    (["noise.action.scale=[1.2,0.8]"], "noise.action.scale"),
+])
+def test_bad_values_name_the_key(override, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        load_env_config("zero_noise", override)

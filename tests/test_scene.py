@@ -1,0 +1,78 @@
+"""The compiled model has the reference geometry: kinematics, pins, holes, clearance."""
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from bimanual.scene import ARMS
+from bimanual.scene.adapters import hole_ring_boxes, pin_vertices
+from bimanual.sim import Simulation
+
+
+@pytest.fixture(scope="module")
+def sim(cfg):
+    return Simulation(cfg.scene)
+
+
+def test_zero_posture_flanges_match_reference(sim):
+    pos = sim.flange_pos()
+    assert np.allclose(pos[0], [-0.3015, 0.4652, 0.4024], atol=5e-4)  # left
+    assert np.allclose(pos[1], [0.3015, 0.4652, 0.4024], atol=5e-4)  # right
+    for i in range(2):  # the gripper's approach axis points down at the zero posture
+        tool = sim.data.site_xmat[sim.ft_sites[i]].reshape(3, 3)
+        assert tool[2, 2] < -0.99
+
+
+def test_thirteen_controlled_joints_and_actuators(sim):
+    assert len(sim.dofs) == 13 and len(set(sim.dofs.tolist())) == 13
+    assert len(sim.actuators) == 13
+    assert sim.model.nsensor == 4  # force + torque at each flange
+
+
+def test_pin_and_hole_diameters_give_1mm_clearance(sim, cfg):
+    m = sim.model
+    pin_geoms = [i for i in range(m.ngeom) if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i)
+                 and mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i).endswith("pin0")]
+    assert len(pin_geoms) == 1
+    mesh = m.geom_dataid[pin_geoms[0]]
+    v = m.mesh_vert[m.mesh_vertadr[mesh]:m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+    # compiled mesh is centred: measure the shank radius from the widest ring
+    r = np.linalg.norm(v[:, :2] - v[:, :2].mean(axis=0), axis=1).max()
+    assert r == pytest.approx(0.005, abs=2e-5)
+    # the hole: every ring box's inner face sits at the hole radius
+    ring = hole_ring_boxes(cfg.scene.hole_adapter)[: cfg.scene.hole_adapter.ring_pieces]
+    inner = [math.hypot(p[0], p[1]) - s[0] for p, s, _ in ring]
+    assert np.allclose(inner, 0.0055, atol=1e-9)
+    assert len(ring) >= 16
+    assert 2 * (min(inner) - r) == pytest.approx(0.001, abs=5e-5)
+
+
+def test_pin_has_chamfer_and_tip(cfg):
+    v = pin_vertices(cfg.scene.peg_adapter)
+    radii = np.round(np.linalg.norm(v[:, :2], axis=1), 6)
+    assert set(radii.tolist()) == {0.005, 0.00375, 0.0}
+    assert v[:, 2].max() - v[:, 2].min() == pytest.approx(0.020 + 0.0025 + 0.0015)
+
+
+def test_holes_lie_over_pins_in_the_adapters_frames(sim, cfg):
+    assert cfg.scene.hole_adapter.hole_xy == cfg.scene.peg_adapter.pin_xy
+    m, d = sim.model, sim.data
+    # the ring boxes of flap i are centred on hole i in the holed adapter's body frame
+    body = sim.object_body
+    for i, (x, y) in enumerate(cfg.scene.hole_adapter.hole_xy):
+        ids = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and
+               (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").endswith(
+                   tuple(f"flap{i}_{j}" for j in range(cfg.scene.hole_adapter.ring_pieces)))]
+        centre = m.geom_pos[ids, :2].mean(axis=0)
+        assert np.allclose(centre, [x, y], atol=1e-9)
+
+
+def test_adapter_mass_and_friction_only_grasp(sim, cfg):
+    assert sim.model.body_mass[sim.object_body] == pytest.approx(0.113)
+    # no weld or connect constraint: the grasp is friction only
+    eq_types = set(sim.model.eq_type.tolist())
+    assert eq_types <= {int(mujoco.mjtEq.mjEQ_JOINT)}
+    for side in ARMS:
+        for g in sim.pad_geoms[side]:
+            assert np.allclose(sim.model.geom_size[g], cfg.scene.gripper.pad_half_size)
