@@ -109,15 +109,19 @@ def load_demos(path: str | os.PathLike) -> list[OriginalDemo]:
                          f"delete it and generate it again") from err
 
 
-def config_fingerprint(cfg) -> str:
-    """Hash of everything that shapes a demo (scene, controller, task, grip): a cache key and
-    the identity that datasets are checked against."""
+def config_fingerprint(cfg, with_noise: bool = False) -> str:
+    """Hash of everything that shapes a demo (scene, controller, task, grip) and, for expert
+    datasets, also the expert and the noise: a cache key, and the identity that datasets are
+    checked against."""
     import hashlib
     import json
     from dataclasses import asdict
 
     payload = {k: asdict(getattr(cfg, k)) for k in ("scene", "controller", "task")}
     payload["grip"] = [cfg.noise.strong_grip, cfg.noise.strong_grip_factor]
+    if with_noise:
+        payload["expert"] = asdict(cfg.expert)
+        payload["noise"] = asdict(cfg.noise)
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -148,3 +152,207 @@ def default_start_demos(cfg, progress: bool = True) -> list[OriginalDemo]:
     demos = generate_demos(cfg, range(10_000, 10_000 + cfg.num_start_states), progress)
     save_demos(demos, path)
     return demos
+
+
+# ------------------------------------------------------------------------ expert datasets
+SPLIT_SEED_OFFSET = {"train": 0, "val": 500_000}
+
+
+def demo_seed(base_seed: int, split: str, index: int) -> int:
+    """One seed per original demo; train and validation never share one."""
+    return base_seed * 1_000_000 + SPLIT_SEED_OFFSET[split] + index
+
+
+def episode_seed(base_seed: int, split: str, index: int, env_name: str) -> list[int]:
+    import zlib
+
+    return [base_seed, SPLIT_SEED_OFFSET[split] + index, zlib.crc32(env_name.encode())]
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(cfg) -> None:
+    """Per process: one simulation, the waypoint expert, the task and the two-stage expert."""
+    import torch
+
+    from bimanual.expert import PathInsertionExpert, WaypointExpert
+    from bimanual.sim import Simulation
+    from bimanual.task import QuadInsert
+
+    torch.set_num_threads(1)
+    sim = Simulation(cfg.scene)
+    task = QuadInsert(sim, cfg, np.random.default_rng(0))
+    _WORKER.update(cfg=cfg, sim=sim, waypoint=WaypointExpert(sim, cfg), task=task,
+                   expert=PathInsertionExpert(task))
+
+
+def _work(job: dict) -> dict:
+    """One episode: its original demo (cached, imported or generated), then the expert."""
+    from bimanual.expert import PickupFailed, expert_episode
+
+    cfg, task = _WORKER["cfg"], _WORKER["task"]
+    demo_path = Path(job["demo_path"])
+    try:
+        if demo_path.exists():
+            demo = load_demos(demo_path)[0]
+        elif job.get("imported") is not None:
+            demo = _WORKER["waypoint"].complete(job["imported"])
+            save_demos([demo], demo_path)
+        else:
+            demo = _WORKER["waypoint"].original_demo(job["demo_seed"])
+            save_demos([demo], demo_path)
+    except PickupFailed as err:
+        return dict(index=job["index"], success=False, failed_pickup=str(err), length=0,
+                    **{"return": float("nan")})
+    rng = np.random.default_rng(job["episode_seed"])
+    task.rng = task.noise.rng = rng
+    ep = expert_episode(task, _WORKER["expert"], demo, cfg.task.eval_horizon)
+    np.savez(job["episode_path"] + ".tmp.npz", **{k: v for k, v in ep.items()
+                                                   if isinstance(v, np.ndarray)})
+    os.replace(job["episode_path"] + ".tmp.npz", job["episode_path"])
+    return dict(index=job["index"], success=ep["success"], unstable=ep["unstable"],
+                length=ep["length"], **{"return": ep["return"]})
+
+
+def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data/original",
+                  seed: int = 0, workers: int = 2, imported: list[OriginalDemo] | None = None,
+                  progress: bool = True) -> dict:
+    """Generate `n` successful expert episodes for one env and split; resumable.
+
+    Finished episodes and original demos are kept as parts on disk, so a killed run started
+    again continues where it stopped. Failed episodes are replaced by the next seeds (the set
+    stays a pure function of `seed`). Returns the summary (also saved beside the dataset)."""
+    import json
+    import multiprocessing as mp
+    import time
+
+    from tqdm import tqdm
+
+    from bimanual.dataset import DatasetError, code_version, config_dict, dataset_dir, write_dataset
+
+    if n <= 0:
+        raise ValueError(f"n must be >= 1 (episodes to generate), got {n}")
+    out = dataset_dir(root, cfg.name, split)
+    if out.exists():
+        raise DatasetError(f"{out} already exists; load it, or delete it to regenerate")
+    fp_demo, fp_data = config_fingerprint(cfg), config_fingerprint(cfg, with_noise=True)
+    tag = "imported" if imported is not None else fp_demo
+    demo_dir = Path(originals) / tag / split
+    parts = out.parent / f".{split}.parts-{fp_data}"
+    for d in (demo_dir, parts):
+        d.mkdir(parents=True, exist_ok=True)
+        probe = d / ".write-test"
+        try:
+            probe.write_text("ok")
+            probe.unlink()
+        except OSError as err:
+            raise DatasetError(f"cannot write to {d} ({err}); choose a writable root") from err
+    if imported is not None and len(imported) < n:
+        raise DatasetError(f"asked for n={n} episodes but only {len(imported)} imported demos")
+
+    def job(i):
+        return dict(index=i, demo_seed=demo_seed(seed, split, i),
+                    episode_seed=episode_seed(seed, split, i, cfg.name),
+                    demo_path=str(demo_dir / f"demo_{i:05d}.npz"),
+                    episode_path=str(parts / f"episode_{i:05d}.npz"),
+                    imported=None if imported is None else imported[i])
+
+    t0 = time.perf_counter()
+    results: dict[int, dict] = {}
+    done_before = {int(p.stem.split("_")[1]) for p in parts.glob("episode_*.npz")}
+    next_index, bar = 0, tqdm(total=n, desc=f"{cfg.name}/{split}", disable=not progress)
+    ctx = mp.get_context("spawn")
+    pool = ctx.Pool(workers, initializer=_worker_init, initargs=(cfg,)) if workers > 1 else None
+    if pool is None:
+        _worker_init(cfg)
+    try:
+        while sum(r["success"] for r in results.values()) < n:
+            missing = n - sum(r["success"] for r in results.values())
+            limit = len(imported) if imported is not None else 10 * n + 100
+            batch = list(range(next_index, min(next_index + missing, limit)))
+            if not batch:
+                break
+            next_index = batch[-1] + 1
+            jobs = [job(i) for i in batch]
+            it = pool.imap_unordered(_work, jobs) if pool else map(_work, jobs)
+            for r in it:
+                results[r["index"]] = r
+                bar.update(int(r["success"]))
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.close()
+            pool.join()
+    good = sorted(i for i, r in results.items() if r["success"])[:n]
+    if len(good) < n:
+        raise DatasetError(f"only {len(good)} of {n} expert episodes succeeded; see the summary")
+    episodes = [dict(np.load(parts / f"episode_{i:05d}.npz")) for i in good]
+    attempted = [results[i] for i in sorted(results)]
+    rets = np.array([r["return"] for r in attempted if r["success"] or r["length"]])
+    lengths = np.array([r["length"] for r in attempted if r["length"]])
+    wall = time.perf_counter() - t0
+    summary = {
+        "env": cfg.name, "split": split, "episodes": n, "attempted": len(attempted),
+        "success_rate": float(np.mean([r["success"] for r in attempted])),
+        "return_mean": float(rets.mean()), "return_se": float(rets.std(ddof=1) / np.sqrt(len(rets)))
+        if len(rets) > 1 else 0.0,
+        "length_mean": float(lengths.mean()), "length_min": int(lengths.min()),
+        "length_max": int(lengths.max()), "wall_s": wall, "workers": workers,
+        "resumed_episodes": len(done_before),
+    }
+    meta = {
+        "env": cfg.name, "split": split, "fingerprint": fp_data, "demo_fingerprint": fp_demo,
+        "config": config_dict(cfg), "seed": seed, "demo_seeds": [demo_seed(seed, split, i) for i in good],
+        "episode_indices": good, "imported": imported is not None,
+        "lengths": [int(len(e["action"])) for e in episodes],
+        "returns": [float(np.sum(e["reward"])) for e in episodes],
+        "code_version": code_version(), "summary": summary,
+    }
+    write_dataset(out, episodes, meta)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    # the original demos of this split, merged: start states for environments and DAgger
+    merged = [load_demos(demo_dir / f"demo_{i:05d}.npz")[0] for i in good]
+    save_demos(merged, Path(originals) / tag / f"{split}.npz")
+    import shutil
+    shutil.rmtree(parts, ignore_errors=True)
+    return summary
+
+
+def main(argv=None) -> None:
+    """`python -m bimanual.demos env=high_noise n=200 [n_val=50 workers=2 seed=0 ...]`."""
+    import json
+    import sys
+
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from bimanual.config import CONF_DIR, env_levels, validate_env_config
+    from bimanual.dataset import DatasetError
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    env_arg = next((a.split("=", 1)[1] for a in args if a.startswith("env=")), "zero_noise")
+    if env_arg not in env_levels():
+        raise SystemExit(f"error: unknown env {env_arg!r}; valid: {', '.join(env_levels())}")
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            cfg = compose(config_name="demos", overrides=args)
+    except Exception as err:  # noqa: BLE001 - hydra names the bad override
+        raise SystemExit(f"error: {err}") from err
+    env_cfg = validate_env_config(cfg.env)
+    imported = load_demos(cfg.import_path) if cfg.import_path else None
+    try:
+        for split, n in (("train", cfg.n), ("val", cfg.n_val)):
+            if n == 0 and split == "val":
+                continue
+            summary = build_dataset(env_cfg, split, int(n), cfg.root, cfg.originals, int(cfg.seed),
+                                    int(cfg.workers), imported if split == "train" else None,
+                                    bool(cfg.progress))
+            print(json.dumps(summary, indent=1))
+    except (DatasetError, ValueError, FileNotFoundError) as err:
+        raise SystemExit(f"error: {err}") from err
+    del OmegaConf
+
+
+if __name__ == "__main__":
+    main()

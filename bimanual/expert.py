@@ -153,6 +153,14 @@ class WaypointExpert:
         self.check_held()
         return OriginalDemo(seed, course, start_pos, start_quat, lift, state)
 
+    def complete(self, demo: OriginalDemo) -> OriginalDemo:
+        """Give an imported demo (course, start pose, lift) its post-grasp state by picking
+        the adapter up from that start pose; the imported course is kept as it is."""
+        self.pick_up(np.asarray(demo.start_pos, float), np.asarray(demo.start_quat, float),
+                     float(demo.lift_height))
+        return OriginalDemo(demo.seed, demo.course, demo.start_pos, demo.start_quat,
+                            demo.lift_height, self.sim.get_state())
+
     def check_held(self) -> None:
         """Both handles are still between their pads."""
         d = self.sim.data
@@ -249,3 +257,35 @@ class PathInsertionExpert:
             encode_rotation(dq[i], a[9 * i:9 * i + 6])
             a[9 * i + 6:9 * i + 9] = vel[i]
         return a
+
+
+def expert_episode(task, expert: PathInsertionExpert, demo: OriginalDemo, horizon: int) -> dict:
+    """Run the two-stage expert from a demo's start state; (o_t, a_t, r_t, o_t+1) aligned.
+
+    Returns the episode's arrays plus `success`, `return`, `length` and `unstable`."""
+    obs = task.reset(demo)
+    expert.reset()
+    rec = {k: [] for k in ("observation", "action", "reward", "next_observation",
+                           "terminated", "truncated")}
+    for t in range(horizon):
+        a = expert.act()
+        task.step(a)
+        if task.unstable:
+            break
+        nxt = task.observe()
+        rec["observation"].append(obs)
+        rec["action"].append(a)
+        rec["reward"].append(task.reward())
+        rec["next_observation"].append(nxt)
+        rec["terminated"].append(task.success)
+        rec["truncated"].append(t + 1 == horizon and not task.success)
+        obs = nxt
+        if task.success:
+            break
+    out = {k: np.asarray(v) for k, v in rec.items()}
+    out["observation"] = out["observation"].reshape(-1, 36)
+    out["next_observation"] = out["next_observation"].reshape(-1, 36)
+    out["action"] = out["action"].reshape(-1, 18)
+    out.update(success=bool(task.success), unstable=bool(task.unstable),
+               length=len(rec["action"]), **{"return": float(np.sum(out["reward"]))})
+    return out

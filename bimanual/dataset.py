@@ -1,0 +1,172 @@
+"""Expert datasets on disk: TorchRL memory-mapped TensorDicts with metadata and a checksum.
+
+Layout of one dataset folder (one per noise level and split):
+
+    <root>/<env>/<split>/
+        data/        TensorDict memmap, batch [transitions]: observation, action,
+                     next/{observation, reward, done, terminated, truncated}, episode, step
+        meta.json    format version, env name, config fingerprint, full env config, seeds,
+                     code version, episode lengths/returns, sha256 of every data file
+
+(o_t, a_t) are aligned: `action` was taken in `observation`, `next/observation` followed.
+Writes go to a temporary folder renamed at the end, so a folder that exists is complete.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+FORMAT_VERSION = 1
+SPLITS = ("train", "val")
+
+
+class DatasetError(ValueError):
+    """A dataset is missing, damaged, or does not fit the request."""
+
+
+def code_version() -> str:
+    """The git commit of this checkout (plus '+dirty' when it has changes), or 'unknown'."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,
+                              capture_output=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               text=True, capture_output=True, timeout=5).stdout.strip()
+        return (head or "unknown") + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def dataset_dir(root: str | os.PathLike, env_name: str, split: str) -> Path:
+    if split not in SPLITS:
+        raise DatasetError(f"unknown split {split!r}; valid: {', '.join(SPLITS)}")
+    return Path(root) / env_name / split
+
+
+def _checksum(folder: Path) -> dict[str, str]:
+    out = {}
+    for f in sorted(p for p in folder.rglob("*") if p.is_file()):
+        h = hashlib.sha256()
+        with open(f, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+        out[str(f.relative_to(folder))] = h.hexdigest()
+    return out
+
+
+def episodes_to_tensordict(episodes: list[dict]) -> TensorDict:
+    """Stack per-episode arrays (observation, action, next_observation, reward, terminated,
+    truncated) into one flat transition TensorDict."""
+    cat = lambda k, dt=torch.float32: torch.as_tensor(  # noqa: E731
+        np.concatenate([e[k] for e in episodes]), dtype=dt)
+    episode = torch.cat([torch.full((len(e["action"]),), i, dtype=torch.int64)
+                         for i, e in enumerate(episodes)])
+    step = torch.cat([torch.arange(len(e["action"]), dtype=torch.int64) for e in episodes])
+    term = cat("terminated", torch.bool).reshape(-1, 1)
+    trunc = cat("truncated", torch.bool).reshape(-1, 1)
+    n = len(episode)
+    return TensorDict({
+        "observation": cat("observation"),
+        "action": cat("action"),
+        "episode": episode,
+        "step": step,
+        "next": TensorDict({
+            "observation": cat("next_observation"),
+            "reward": cat("reward").reshape(-1, 1),
+            "terminated": term,
+            "truncated": trunc,
+            "done": term | trunc,
+        }, batch_size=[n]),
+    }, batch_size=[n])
+
+
+def write_dataset(folder: Path, episodes: list[dict], meta: dict) -> Path:
+    """Write atomically: everything goes to `<folder>.tmp-<pid>`, then one rename."""
+    folder = Path(folder)
+    if folder.exists():
+        raise DatasetError(f"{folder} already exists; delete it to regenerate, or load it")
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = folder.parent / f".{folder.name}.tmp-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        td = episodes_to_tensordict(episodes)
+        td.memmap_(tmp / "data")
+        meta = dict(meta, format_version=FORMAT_VERSION, n_episodes=len(episodes),
+                    n_transitions=int(td.shape[0]), checksum=_checksum(tmp / "data"))
+        (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+        os.replace(tmp, folder)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return folder
+
+
+class ExpertDataset:
+    """A validated dataset: `.data` (TensorDict, memory-mapped) and `.meta`."""
+
+    def __init__(self, data: TensorDict, meta: dict, folder: Path):
+        self.data, self.meta, self.folder = data, meta, folder
+
+    @property
+    def n_episodes(self) -> int:
+        return int(self.meta["n_episodes"])
+
+    def episode_slices(self) -> list[slice]:
+        ends = np.cumsum(self.meta["lengths"])
+        return [slice(int(e - n), int(e)) for e, n in zip(ends, self.meta["lengths"])]
+
+
+def load_dataset(folder: str | os.PathLike, n_episodes: int | None = None,
+                 expect_fingerprint: str | None = None, verify: bool = True) -> ExpertDataset:
+    """Load and validate; keep the first `n_episodes` episodes (all when None)."""
+    folder = Path(folder)
+    meta_path = folder / "meta.json"
+    if not meta_path.exists():
+        raise DatasetError(f"no dataset at {folder} (missing meta.json); generate it with "
+                           f"`python -m bimanual.demos env=<level> n=<episodes>`")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as err:
+        raise DatasetError(f"{meta_path} is corrupt ({err}); delete {folder} and regenerate") from err
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(f"{folder} has dataset format {meta.get('format_version')}, this code "
+                           f"reads format {FORMAT_VERSION}; regenerate it with this code version")
+    if expect_fingerprint is not None and meta.get("fingerprint") != expect_fingerprint:
+        raise DatasetError(
+            f"{folder} was generated with another scene/controller/task/expert config "
+            f"(fingerprint {meta.get('fingerprint')}, expected {expect_fingerprint}); regenerate "
+            f"it for this config or select the matching env")
+    if verify:
+        actual = _checksum(folder / "data") if (folder / "data").exists() else {}
+        if actual != meta.get("checksum"):
+            bad = sorted(set(actual.items()) ^ set(meta.get("checksum", {}).items()))
+            names = sorted({k for k, _ in bad})[:5]
+            raise DatasetError(f"{folder} is corrupt: checksum mismatch in {names}; delete the "
+                               f"folder and regenerate it")
+    try:
+        data = TensorDict.load_memmap(folder / "data")
+    except Exception as err:  # noqa: BLE001 - any read failure means a broken dataset
+        raise DatasetError(f"{folder}/data cannot be read ({err}); regenerate the dataset") from err
+    available = int(meta["n_episodes"])
+    if n_episodes is not None:
+        if n_episodes < 1:
+            raise DatasetError(f"demos must be >= 1, got {n_episodes}")
+        if n_episodes > available:
+            raise DatasetError(f"asked for {n_episodes} demos but {folder} holds {available}; "
+                               f"use demos<={available} or generate more (n={n_episodes})")
+        end = int(np.sum(meta["lengths"][:n_episodes]))
+        data = data[:end]
+        meta = dict(meta, n_episodes=n_episodes, lengths=meta["lengths"][:n_episodes])
+    return ExpertDataset(data, meta, folder)
+
+
+def config_dict(cfg) -> dict:
+    return asdict(cfg)
