@@ -87,7 +87,12 @@ def load_demos(path: str | os.PathLike) -> list[OriginalDemo]:
         raise FileNotFoundError(f"no original demos at {path}: generate them with "
                                 f"`python -m bimanual.demos` or give the right path")
     try:
-        f = np.load(path)
+        f = np.load(path, allow_pickle=False)
+        f.files  # noqa: B018  (forces the zip directory to be read)
+    except (OSError, EOFError, ValueError) as err:
+        raise ValueError(f"{path} is not a readable original-demo file ({err}); "
+                         f"delete it and generate it again") from err
+    try:
         required = ("courses", "lengths", "start_pos", "start_quat", "lift_height")
         missing = [k for k in required if k not in f]
         if missing:

@@ -1,0 +1,37 @@
+"""The two-stage expert succeeds at every noise level; expert episodes are well aligned."""
+import numpy as np
+import pytest
+
+from bimanual.config import load_env_config
+from bimanual.expert import PathInsertionExpert, expert_episode
+from bimanual.sim import Simulation
+from bimanual.task import QuadInsert
+
+
+@pytest.mark.parametrize("level", ["zero_noise", "low_noise", "high_noise"])
+def test_expert_succeeds_at_every_level(level, demos):
+    cfg = load_env_config(level)
+    task = QuadInsert(Simulation(cfg.scene), cfg, np.random.default_rng(3))
+    expert = PathInsertionExpert(task)
+    for demo in demos:
+        ep = expert_episode(task, expert, demo, cfg.task.eval_horizon)
+        assert ep["success"], (level, demo.seed, ep["length"])
+        assert 500 < ep["length"] < 2000
+        assert ep["return"] > 40  # 100 bonus minus the shaped tracking cost
+        # alignment: o_{t+1} of one transition is o_t of the next; only the last is terminal
+        assert np.array_equal(ep["next_observation"][:-1], ep["observation"][1:])
+        assert ep["terminated"][-1] and not ep["terminated"][:-1].any()
+        assert ep["reward"][-1] > 90
+
+
+def test_action_noise_changes_recorded_actions(demos):
+    out = []
+    for level in ("zero_noise", "high_noise"):
+        cfg = load_env_config(level)
+        task = QuadInsert(Simulation(cfg.scene), cfg, np.random.default_rng(0))
+        expert = PathInsertionExpert(task)
+        task.reset(demos[0])
+        expert.reset()
+        out.append(expert.act())
+    assert not np.allclose(out[0], out[1])
+    assert np.allclose(out[0][6:9], out[1][6:9], rtol=0.35, atol=0.03)  # within the noise band
