@@ -18,7 +18,8 @@ __all__ = ["make_env", "EnvConfig", "env_levels", "load_env_config"]
 
 def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = None,
              horizon: int | str = "eval", seed: int | None = None, demos=None,
-             overrides: list[str] | None = None, device: str = "cpu", progress: bool = True):
+             overrides: list[str] | None = None, device: str = "cpu", progress: bool = True,
+             expert_labels: bool = False):
     """A TorchRL env of the task at a noise level.
 
     noise: a level name (`env_levels()`) or a ready `EnvConfig`.
@@ -27,6 +28,7 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
     demos: original demos (list or `.npz` path) whose post-grasp states start the episodes;
         default: a small cached pool generated on first use.
     overrides: Hydra-style `key=value` strings on the env config, e.g. ["controller.kp=25"].
+    expert_labels: add `expert_action` (the two-stage expert's noisy action) to every output.
     """
     from bimanual.demos import OriginalDemo, default_start_demos, load_demos
     from bimanual.env import BimanualEnv
@@ -52,4 +54,4 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
     if not all(isinstance(d, OriginalDemo) for d in demos):
         raise TypeError("demos must be OriginalDemo objects or a path to an original-demo .npz")
     return BimanualEnv(cfg, list(demos), num_envs=num_envs, horizon=steps, seed=seed,
-                       device=device)
+                       device=device, expert_labels=expert_labels)

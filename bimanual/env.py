@@ -39,7 +39,8 @@ def validate_action(action: np.ndarray, batch: int) -> np.ndarray:
 
 class BimanualEnv(EnvBase):
     def __init__(self, cfg: EnvConfig, demos: list[OriginalDemo], num_envs: int | None = None,
-                 horizon: int | None = None, seed: int | None = None, device: str = "cpu"):
+                 horizon: int | None = None, seed: int | None = None, device: str = "cpu",
+                 expert_labels: bool = False):
         if not demos:
             raise ValueError("BimanualEnv needs at least one original demo to start episodes from")
         batch = torch.Size([num_envs]) if num_envs else torch.Size([])
@@ -51,6 +52,13 @@ class BimanualEnv(EnvBase):
         base = Simulation(cfg.scene)
         sims = [base] + [Simulation(cfg.scene, base.scene) for _ in range(self.n - 1)]
         self.tasks = [QuadInsert(s, cfg, np.random.default_rng()) for s in sims]
+        # expert_labels: every output carries `expert_action`, the two-stage expert's action
+        # (with the env's action noise) for the state just reached: DAgger's labels
+        self.expert_labels = expert_labels
+        if expert_labels:
+            from bimanual.expert import PathInsertionExpert
+            self.experts = [PathInsertionExpert(t) for t in self.tasks]
+            self._labels = np.zeros((self.n, ACT_DIM))
         self._obs = np.zeros((self.n, OBS_DIM))
         self._rew = np.zeros((self.n, 1))
         self._flags = np.zeros((self.n, 4), dtype=bool)  # terminated, truncated, success, unstable
@@ -65,6 +73,8 @@ class BimanualEnv(EnvBase):
             unstable=Binary(n=1, shape=(*b, 1), dtype=torch.bool),
             shape=b,
         )
+        if self.expert_labels:
+            self.observation_spec["expert_action"] = Unbounded((*b, ACT_DIM), dtype=torch.float32)
         self.action_spec = Bounded(-100.0, 100.0, (*b, ACT_DIM), dtype=torch.float32)
         self.reward_spec = Unbounded((*b, 1), dtype=torch.float32)
         flag = lambda: Binary(n=1, shape=(*b, 1), dtype=torch.bool)  # noqa: E731
@@ -97,6 +107,8 @@ class BimanualEnv(EnvBase):
         }
         if reward:
             out["reward"] = torch.tensor(self._rew.reshape(*b, 1), dtype=torch.float32)
+        if self.expert_labels:
+            out["expert_action"] = torch.tensor(self._labels.reshape(*b, ACT_DIM), dtype=torch.float32)
         return TensorDict(out, batch_size=b, device=self.device)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -107,11 +119,17 @@ class BimanualEnv(EnvBase):
             demo = self.demos[int(self._rng.integers(len(self.demos)))]
             self._obs[i] = self.tasks[i].reset(demo)
             self._flags[i] = False
+            if self.expert_labels:
+                self.experts[i].reset()
+                self._labels[i] = self.experts[i].act()
         return self._pack(reward=False)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = validate_action(tensordict["action"].detach().cpu().numpy(), self.n)
         for i, task in enumerate(self.tasks):
+            if self._flags[i, 0] or self._flags[i, 1]:
+                self._rew[i] = 0.0  # finished and not reset yet: hold still, stay done
+                continue
             task.step(actions[i])
             if task.unstable:
                 self._rew[i] = 0.0  # keep the last finite observation
@@ -121,6 +139,8 @@ class BimanualEnv(EnvBase):
             self._rew[i] = task.reward()
             self._flags[i] = (task.success, task.t >= self.horizon and not task.success,
                               task.success, False)
+            if self.expert_labels:
+                self._labels[i] = self.experts[i].act()
         return self._pack(reward=True)
 
     # ------------------------------------------------------------------------ extras

@@ -1,0 +1,3 @@
+"""Imitation learning algorithms over shared pieces (networks, normalisers, evaluation,
+checkpoints). Each algorithm module reads like a short paper appendix and exposes the same
+small surface to `train.py` (see `algorithms.common.base.Algorithm`)."""

@@ -1,0 +1,68 @@
+"""The evaluation protocol (SPEC §5): rollouts of one evaluation stepped as a batch.
+
+All rollouts of an evaluation live in one batched env (batch [rollouts]); the policy is called
+once per step for all of them. A rollout that ends stays done (the env holds it) until the
+last one ends.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import torch
+
+
+def evaluation_steps(total: int, num_evals: int) -> list[int]:
+    """`num_evals` evenly spaced training steps in (0, total] (ref §6.0)."""
+    if num_evals < 1:
+        raise ValueError(f"eval.num_evals must be >= 1, got {num_evals}")
+    pts = sorted({max(1, int(round(x))) for x in np.linspace(0, total, num_evals + 1)[1:]})
+    return pts
+
+
+def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True) -> dict:
+    """Roll every simulation of `env` out once with `policy` (an `Algorithm`)."""
+    n = env.n
+    t0 = time.perf_counter()
+    td = env.reset()
+    policy.reset_policy(n, seed)
+    done = np.zeros(n, dtype=bool)
+    returns = np.zeros(n)
+    success = np.zeros(n, dtype=bool)
+    lengths = np.zeros(n, dtype=int)
+    obs_log, act_log, ep_log = [], [], []
+    steps = 0
+    while not done.all():
+        obs = td["observation"].reshape(n, -1).numpy()
+        action = policy.act(obs)
+        if keep_samples:
+            live = np.flatnonzero(~done)
+            obs_log.append(obs[live])
+            act_log.append(action[live])
+            ep_log.append(live)
+        td["action"] = torch.as_tensor(action, dtype=torch.float32).reshape(env.action_spec.shape)
+        out = env.step(td)["next"]
+        r = out["reward"].reshape(n).numpy()
+        d = out["done"].reshape(n).numpy()
+        s = out["success"].reshape(n).numpy()
+        live = ~done
+        returns[live] += r[live]
+        lengths[live] += 1
+        success |= s & live
+        steps += int(live.sum())
+        done |= d
+        td = out
+    res = {
+        "return_mean": float(returns.mean()),
+        "return_se": float(returns.std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0,
+        "success_rate": float(success.mean()),
+        "env_steps": int(steps),
+        "wall_s": time.perf_counter() - t0,
+        "returns": returns.tolist(),
+        "lengths": lengths.tolist(),
+    }
+    if keep_samples:
+        res["samples"] = {"observation": np.concatenate(obs_log), "action": np.concatenate(act_log),
+                          "rollout": np.concatenate(ep_log)}
+    return res

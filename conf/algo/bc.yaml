@@ -1,0 +1,15 @@
+# Behavioural cloning: the paper's best hyperparameters (ref §6.7).
+name: bc
+iterations: 100000     # gradient steps (one minibatch each)
+batch_size: 128
+lr: 5.0e-4
+hidden: [512, 512, 512]
+activation: tanh
+obsnorm: expertdata    # expertdata | none
+l1: 1.0e-4
+l2: 1.0e-4
+deterministic_eval: false
+log_every: 1000
+smoke:                 # the budget of `experiment=smoke`
+  iterations: 200
+  log_every: 50

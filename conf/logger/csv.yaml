@@ -1,0 +1,2 @@
+backends: [csv]
+project: bimanual

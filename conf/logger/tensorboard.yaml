@@ -1,0 +1,2 @@
+backends: [csv, tensorboard]
+project: bimanual

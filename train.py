@@ -1,0 +1,228 @@
+"""Train and evaluate one imitation learning algorithm on the bimanual insertion task.
+
+    python train.py                                   # BC, zero noise, 200 demos, seed 0
+    python train.py algo=dagger env=high_noise demos=50 seed=3
+    python train.py -m algo=bc,dagger env=zero_noise,high_noise seed=0,1   # a sweep
+    python train.py experiment=smoke algo=dagger      # end to end in about a minute
+
+The schedule is the paper's: `eval.num_evals` evenly spaced evaluations of `eval.rollouts`
+rollouts (one batched env, one policy call per step), the best evaluation by mean return is
+kept. The run directory holds the resolved config, CSV/wandb logs, `checkpoint.pt` (after
+every evaluation), `best_rollouts.npz` and, when finished, `results.json`. Started again with
+the same command, an unfinished run resumes from its checkpoint; a finished one is never
+overwritten. The Hydra main returns the best mean return (the Optuna objective).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("WANDB_MODE", "offline")
+
+import bimanual  # noqa: E402,F401  (torch and torchrl before MuJoCo's renderer)
+import hydra  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from algorithms.common import base, checkpoint  # noqa: E402
+from algorithms.common.evaluation import evaluation_steps, run_evaluation  # noqa: E402
+
+OmegaConf.register_new_resolver("suffix", lambda s: f"_{s}" if s else "", replace=True)
+log = logging.getLogger("train")
+
+
+class ConfigError(ValueError):
+    """A setting that cannot work; raised before any training."""
+
+
+POSITIVE = ("lr", "batch_size", "iterations", "epochs", "rounds", "rollouts_per_round")
+
+
+def check_config(cfg: DictConfig) -> None:
+    """Impossible settings fail here, naming the key and the fix."""
+    algo = cfg.algo
+    for key in POSITIVE:
+        if key in algo and not algo[key] > 0:
+            raise ConfigError(f"algo.{key}={algo[key]} is impossible: it must be > 0 "
+                              f"(e.g. algo.{key}={OmegaConf.to_container(algo)[key] or 1} -> a positive value)")
+    if "hidden" in algo and any(h <= 0 for h in algo.hidden):
+        raise ConfigError(f"algo.hidden={list(algo.hidden)}: every layer width must be > 0")
+    for key in ("l1", "l2"):
+        if key in algo and algo[key] < 0:
+            raise ConfigError(f"algo.{key}={algo[key]} must be >= 0")
+    if "beta_decay" in algo and not 0 < algo.beta_decay <= 1:
+        raise ConfigError(f"algo.beta_decay={algo.beta_decay} must be in (0, 1]")
+    if cfg.demos < 1:
+        raise ConfigError(f"demos={cfg.demos} must be >= 1")
+    for key in ("num_evals", "rollouts", "horizon"):
+        if cfg.eval[key] < 1:
+            raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
+
+
+def apply_smoke(cfg: DictConfig) -> None:
+    """`experiment=smoke`: the algorithm's own tiny budget replaces its full one."""
+    if cfg.smoke and "smoke" in cfg.algo:
+        with open_dict(cfg):
+            for k, v in cfg.algo.smoke.items():
+                cfg.algo[k] = v
+
+
+def open_dict(cfg):
+    from omegaconf import open_dict as _open_dict
+    return _open_dict(cfg)
+
+
+# ------------------------------------------------------------------------------ pieces
+def load_expert_data(cfg, env_cfg):
+    from bimanual.dataset import dataset_dir, load_dataset
+    from bimanual.demos import build_dataset, config_fingerprint
+
+    folder = dataset_dir(cfg.data.root, env_cfg.name, "train")
+    if not (folder / "meta.json").exists():
+        if not cfg.data.generate_if_missing:
+            raise ConfigError(f"no dataset at {folder}; generate it with `python -m bimanual.demos "
+                              f"env={env_cfg.name} n={cfg.demos}` or set data.generate_if_missing=true")
+        n = max(int(cfg.demos), int(cfg.data.generate_n))
+        log.info("dataset %s is missing: generating %d expert episodes", folder, n)
+        build_dataset(env_cfg, "train", n, cfg.data.root, cfg.data.originals, seed=0,
+                      workers=int(cfg.data.workers))
+    return load_dataset(folder, n_episodes=int(cfg.demos),
+                        expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
+
+
+def start_demos(cfg, env_cfg, dataset):
+    """The original demos whose post-grasp states start evaluation and training episodes."""
+    from bimanual.demos import config_fingerprint, load_demos
+
+    tag = "imported" if dataset.meta.get("imported") else config_fingerprint(env_cfg)
+    return load_demos(Path(cfg.data.originals) / tag / "train.npz")
+
+
+class Loggers:
+    """TorchRL loggers side by side: CSV always, wandb (offline by default), TensorBoard."""
+
+    def __init__(self, cfg, run_dir: Path, name: str):
+        from torchrl.record.loggers import CSVLogger
+
+        self.backends = []
+        for b in cfg.logger.backends:
+            if b == "csv":
+                self.backends.append(CSVLogger(name, log_dir=str(run_dir / "logs")))
+            elif b == "wandb":
+                if os.environ.get("WANDB_MODE") == "disabled":
+                    continue
+                from torchrl.record.loggers import WandbLogger
+                self.backends.append(WandbLogger(name, offline=os.environ.get("WANDB_MODE") != "online",
+                                                 save_dir=str(run_dir), project=cfg.logger.project,
+                                                 config=OmegaConf.to_container(cfg, resolve=True)))
+            elif b == "tensorboard":
+                from torchrl.record.loggers import TensorboardLogger
+                self.backends.append(TensorboardLogger(name, log_dir=str(run_dir / "tensorboard")))
+            else:
+                raise ConfigError(f"unknown logger backend {b!r}; valid: csv, wandb, tensorboard")
+
+    def __call__(self, metrics: dict, step: int) -> None:
+        for b in self.backends:
+            for k, v in metrics.items():
+                b.log_scalar(k, float(v), step=step)
+
+
+def describe(evaluation: dict) -> dict:
+    keys = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s")
+    return {k: evaluation[k] for k in keys}
+
+
+# ----------------------------------------------------------------------------------- run
+def run(cfg: DictConfig) -> float:
+    from bimanual import make_env
+    from bimanual.config import validate_env_config
+
+    apply_smoke(cfg)
+    check_config(cfg)
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    if (run_dir / "results.json").exists():
+        raise ConfigError(f"{run_dir} holds a finished run (results.json); it is never "
+                          f"overwritten: pass run_tag=<label> for a new run or delete the folder")
+    torch.set_num_threads(int(cfg.threads))
+    torch.manual_seed(int(cfg.seed))
+    np.random.seed(int(cfg.seed))
+    env_cfg = validate_env_config(cfg.env)
+    dataset = load_expert_data(cfg, env_cfg)
+    demos = start_demos(cfg, env_cfg, dataset)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{cfg.seed}"
+    logger = Loggers(cfg, run_dir, name)
+
+    def make_train_env(num_envs: int):
+        return make_env(env_cfg, num_envs=num_envs, horizon=int(cfg.eval.train_horizon),
+                        demos=demos, expert_labels=True, progress=False)
+
+    ctx = base.Context(dataset=dataset, env_cfg=env_cfg, make_train_env=make_train_env,
+                       seed=int(cfg.seed), log=logger)
+    algo = base.build(cfg.algo.name, cfg.algo, ctx)
+    schedule = evaluation_steps(algo.total_steps, int(cfg.eval.num_evals))
+    ckpt_path = run_dir / "checkpoint.pt"
+    state = checkpoint.load(ckpt_path)
+    evaluations, train_wall = [], 0.0
+    if state is not None:
+        algo.load_state_dict(state["algo"])
+        checkpoint.set_rng_state(state["rng"])
+        evaluations, train_wall = state["evaluations"], state["train_wall_s"]
+        log.info("resuming %s at step %d (%d evaluations done)", run_dir, algo.step, len(evaluations))
+    eval_env = make_env(env_cfg, num_envs=int(cfg.eval.rollouts), horizon=int(cfg.eval.horizon),
+                        demos=demos, progress=False)
+    for k, target in enumerate(schedule):
+        if k < len(evaluations):
+            continue
+        t0 = time.perf_counter()
+        algo.train_until(target)
+        train_wall += time.perf_counter() - t0
+        eval_env.set_seed(int(cfg.seed) * 1_000 + k)
+        ev = run_evaluation(eval_env, algo, seed=int(cfg.seed) * 1_000 + k,
+                            keep_samples=bool(cfg.eval.save_best_rollouts))
+        ev["step"] = target
+        samples = ev.pop("samples", None)
+        best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
+        if samples is not None and ev["return_mean"] > best_so_far:
+            tmp = run_dir / f".best_rollouts.tmp-{os.getpid()}.npz"
+            np.savez(tmp, step=target, **samples)
+            os.replace(tmp, run_dir / "best_rollouts.npz")
+        evaluations.append(ev)
+        logger({f"eval/{m}": ev[m] for m in ("return_mean", "return_se", "success_rate", "env_steps")},
+               target)
+        log.info("eval %d/%d at step %d: return %.2f +- %.2f, success %.0f%%", k + 1, len(schedule),
+                 target, ev["return_mean"], ev["return_se"], 100 * ev["success_rate"])
+        checkpoint.save({"algo": algo.state_dict(), "rng": checkpoint.rng_state(),
+                         "evaluations": evaluations, "train_wall_s": train_wall}, ckpt_path)
+    best = max(evaluations, key=lambda e: e["return_mean"])
+    results = {
+        "algorithm": cfg.algo.name, "env": env_cfg.name, "demos": int(cfg.demos),
+        "seed": int(cfg.seed), "evaluations": [describe(e) for e in evaluations],
+        "best": describe(best), "train_wall_s": train_wall,
+        "rollouts": int(cfg.eval.rollouts), "dataset": str(dataset.folder),
+    }
+    tmp = run_dir / f".results.tmp-{os.getpid()}.json"
+    tmp.write_text(json.dumps(results, indent=1))
+    os.replace(tmp, run_dir / "results.json")
+    return float(best["return_mean"])
+
+
+@hydra.main(config_path="conf", config_name="config", version_base=None)
+def main(cfg: DictConfig) -> float:
+    try:
+        return run(cfg)
+    except ValueError as err:  # ConfigError, DatasetError, bad env config: a clear message
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
