@@ -204,6 +204,9 @@ class PickupConfig:
     waypoint_velocity_tolerance: float = 0.02  # and each flange's speed (m/s, rad/s)
     waypoint_max_time: float = 8.0  # simulated seconds
     transfer_max_time: float = 12.0
+    # the transfer target moves along the straight line at this speed: the tracking error then
+    # stays below the OSC's saturation, so the vertical stiffness holds the load's height
+    transfer_speed: float = 0.12
 
 
 @dataclass

@@ -123,13 +123,28 @@ class WaypointExpert:
         del yaw0
 
     def transfer(self) -> np.ndarray:
-        """Carry the held adapter to the hover pose above the pins; returns the course."""
+        """Carry the held adapter to the hover pose above the pins; returns the course.
+
+        The position targets slide from the start to the hover pose at `transfer_speed`; the
+        orientation follows the adapter's yaw, which the two targets turn toward the pegs'."""
         p = self.cfg.task.pickup
         sim = self.sim
         peg_pos, peg_quat = sim.peg_pose()
         goal_p, _ = self._frame_targets(peg_pos, peg_quat, p.hover_height)
+        start = sim.flange_pos()
+        duration = max(np.linalg.norm(goal_p - start, axis=1).max() / p.transfer_speed,
+                       sim.control_dt)
+        k = [0]
+
+        def targets():
+            k[0] += 1
+            f = min(1.0, k[0] * sim.control_dt / duration)
+            yaw = yaw_of(sim.object_pose()[1])
+            return start + f * (goal_p - start), np.stack([grip_orientation(yaw)] * 2)
+
         course: list[np.ndarray] = []
-        targets = lambda: (goal_p, np.stack([grip_orientation(yaw_of(sim.object_pose()[1]))] * 2))  # noqa: E731
+        self._run(targets, self.close_force, 0, record=course,
+                  fixed_steps=int(np.ceil(duration / sim.control_dt)))
         self._run(targets, self.close_force, p.transfer_max_time, record=course)
         course_arr = np.asarray(course)
         final = np.stack([course_arr[-1, 0:3], course_arr[-1, 7:10]])

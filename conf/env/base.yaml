@@ -119,7 +119,7 @@ task:
     lift_extra: 0.08
   pickup: {grasp_y_left: 0.325, grasp_y_right: -0.175, approach_height: 0.3, grasp_height: 0.188, hover_height: 0.3,
     open_time: 0.1, squeeze_time: 0.6, waypoint_min_steps: 25, waypoint_tolerance: 0.01, waypoint_rot_tolerance: 0.1,
-    waypoint_velocity_tolerance: 0.02, waypoint_max_time: 8.0, transfer_max_time: 12.0}
+    waypoint_velocity_tolerance: 0.02, waypoint_max_time: 8.0, transfer_max_time: 12.0, transfer_speed: 0.12}
   reward: {pos_scale: 10.0, quat_scale: 10.0, time_penalty: 1.0, success_bonus: 100.0}
   success:
     points:
