@@ -4,8 +4,9 @@ Each round rolls the current policy out in the training env with beta-mixed acti
 a = beta * a_expert + (1 - beta) * a_novice (a convex combination, novice actions sampled),
 through a TorchRL collector. Every visited state is labelled with the two-stage expert's
 action (with the env's action noise); the labelled states join the aggregate, and the policy
-is refitted on the whole aggregate (64 epochs, minibatch 256, Adam 5e-5). beta_i = beta_0 *
-decay^i. As in the reference, the offline expert dataset only fits the normaliser.
+is refitted on the whole aggregate (64 epochs, minibatch 256, Adam 5e-5; on CPU capped at
+`max_updates_per_round` minibatches). beta_i = beta_0 * decay^i. As in the reference, the
+offline expert dataset only fits the normaliser.
 """
 from __future__ import annotations
 
@@ -56,20 +57,26 @@ class DAgger(GaussianImitator):
                                   in_keys=["observation", "expert_action"], out_keys=["action"])
         frames = cfg.rollouts_per_round * horizon
         collector = Collector(self._env, module, frames_per_batch=frames, total_frames=frames,
-                              reset_at_each_iter=True)
+                              reset_at_each_iter=True, auto_register_policy_transforms=False)
         batch = next(iter(collector)).reshape(-1)
         collector.shutdown()
         return batch["observation"].float(), batch["expert_action"].float()
 
     def fit(self) -> float:
+        """`epochs` shuffled passes over the aggregate, capped at `max_updates_per_round`
+        minibatches (the aggregate grows every round, so uncapped refits cost O(rounds^2))."""
         cfg = self.cfg
         n = len(self.agg_obs)
-        last = float("nan")
+        cap = cfg.max_updates_per_round or float("inf")
+        last, updates = float("nan"), 0
         for _ in range(cfg.epochs):
             perm = torch.randperm(n, generator=self.gen)
             for start in range(0, n, cfg.batch_size):
+                if updates >= cap:
+                    return last
                 idx = perm[start:start + cfg.batch_size]
                 last = self.update(self.agg_obs[idx], self.agg_act[idx])
+                updates += 1
         return last
 
     def train_until(self, step: int) -> None:

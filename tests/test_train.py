@@ -1,0 +1,114 @@
+"""train.py end to end: smoke runs, multirun, resume after a kill, bad input."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return tmp_path_factory.mktemp("smoke-data")
+
+
+@pytest.fixture(scope="module")
+def warm(data, tmp_path_factory):
+    """The smoke dataset exists, so later failures are about the request, not the data."""
+    r = train(["algo=bc", f"hydra.run.dir={tmp_path_factory.mktemp('warm')}/run"], data)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return data
+
+
+def train(args, data, timeout=300, wait=True):
+    flags = [a for a in args if a.startswith("-")]  # Hydra's flags go before the overrides
+    cmd = [sys.executable, str(ROOT / "train.py"), *flags, "experiment=smoke",
+           f"data.root={data}/ds", f"data.originals={data}/orig",
+           *[a for a in args if not a.startswith("-")]]
+    env = dict(os.environ, WANDB_MODE="disabled", MUJOCO_GL="egl")
+    if not wait:
+        return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def check_results(run_dir: Path, algo: str, n_evals: int = 2):
+    res = json.loads((run_dir / "results.json").read_text())
+    assert res["algorithm"] == algo and res["env"] == "zero_noise" and res["demos"] == 2
+    assert len(res["evaluations"]) == n_evals
+    for e in res["evaluations"]:
+        assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s"}
+        assert 0.0 <= e["success_rate"] <= 1.0 and e["env_steps"] > 0
+    assert res["best"]["return_mean"] == max(e["return_mean"] for e in res["evaluations"])
+    assert res["train_wall_s"] > 0
+    assert (run_dir / "checkpoint.pt").exists() and (run_dir / "best_rollouts.npz").exists()
+    assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
+    return res
+
+
+@pytest.mark.parametrize("algo", ["bc", "dagger"])
+def test_smoke_run_of_each_algorithm(algo, data, tmp_path):
+    r = train([f"algo={algo}", f"hydra.run.dir={tmp_path}/run"], data)
+    assert r.returncode == 0, r.stdout + r.stderr
+    check_results(tmp_path / "run", algo)
+
+
+def test_finished_run_is_never_overwritten(data, tmp_path):
+    args = ["algo=bc", f"hydra.run.dir={tmp_path}/run"]
+    assert train(args, data).returncode == 0
+    before = (tmp_path / "run" / "results.json").read_text()
+    again = train(args, data)
+    assert again.returncode != 0 and "never overwritten" in again.stderr
+    assert (tmp_path / "run" / "results.json").read_text() == before
+
+
+def test_multirun_two_jobs(data, tmp_path):
+    r = train(["-m", "algo=bc", "seed=0,1", f"hydra.sweep.dir={tmp_path}/sweep"], data)
+    assert r.returncode == 0, r.stdout + r.stderr
+    runs = sorted((tmp_path / "sweep").rglob("results.json"))
+    assert len(runs) == 2
+    seeds = sorted(json.loads(p.read_text())["seed"] for p in runs)
+    assert seeds == [0, 1]
+
+
+def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
+    args = ["algo=bc", "algo.smoke.iterations=1600", "eval.num_evals=4"]
+    full = train(args + [f"hydra.run.dir={tmp_path}/full"], data)
+    assert full.returncode == 0, full.stdout + full.stderr
+    ref = json.loads((tmp_path / "full" / "results.json").read_text())
+    run_dir = tmp_path / "killed"
+    proc = train(args + [f"hydra.run.dir={run_dir}"], data, wait=False)
+    deadline = time.time() + 240
+    while not (run_dir / "checkpoint.pt").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (run_dir / "checkpoint.pt").exists() and not (run_dir / "results.json").exists(), \
+        "the run finished before it could be killed"
+    resumed = train(args + [f"hydra.run.dir={run_dir}"], data)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert "resuming" in resumed.stdout + resumed.stderr
+    got = json.loads((run_dir / "results.json").read_text())
+    strip = lambda r: [(e["step"], e["return_mean"], e["success_rate"], e["env_steps"])  # noqa: E731
+                       for e in r["evaluations"]]
+    assert strip(got) == strip(ref)
+
+
+@pytest.mark.parametrize("override,msg", [
+    (["algo=nope"], "bc"),  # Hydra lists the valid choices
+    (["env=nope"], "zero_noise"),
+    (["algo.lr=0"], "algo.lr"),
+    (["algo.batch_size=-1"], "algo.batch_size"),
+    (["demos=3"], "holds 2"),
+    (["env.controller.kp=25"], "another scene/controller/task/expert config"),
+])
+def test_bad_input_fails_before_training(override, msg, warm, tmp_path):
+    r = train([*override, f"hydra.run.dir={tmp_path}/bad"], warm)
+    assert r.returncode != 0
+    assert msg in r.stdout + r.stderr
+    assert not (tmp_path / "bad" / "checkpoint.pt").exists()
