@@ -52,8 +52,19 @@ def check_config(cfg: DictConfig) -> None:
         if key in algo and not algo[key] > 0:
             raise ConfigError(f"algo.{key}={algo[key]} is impossible: it must be > 0 "
                               f"(e.g. algo.{key}={OmegaConf.to_container(algo)[key] or 1} -> a positive value)")
-    if "hidden" in algo and any(h <= 0 for h in algo.hidden):
-        raise ConfigError(f"algo.hidden={list(algo.hidden)}: every layer width must be > 0")
+    widths = algo.get("hidden", [])
+    widths = [widths] if isinstance(widths, int) else list(widths)
+    if any(h <= 0 for h in widths):
+        raise ConfigError(f"algo.hidden={algo.hidden}: every layer width must be > 0")
+    if "heads" in algo and isinstance(algo.get("hidden"), int) and algo.hidden % algo.heads:
+        raise ConfigError(f"algo.hidden={algo.hidden} is not divisible by algo.heads={algo.heads}")
+    if "obs_horizon" in algo:
+        from algorithms.common.chunking import check_horizons
+        check_horizons(algo.obs_horizon, algo.action_horizon, algo.pred_horizon)
+    if "down_dims" in algo and algo.pred_horizon % 2 ** (len(algo.down_dims) - 1):
+        raise ConfigError(f"algo.pred_horizon={algo.pred_horizon} is not divisible by "
+                          f"2^(len(algo.down_dims)-1)={2 ** (len(algo.down_dims) - 1)}: the U-Net's "
+                          f"down-sampling must divide the horizon")
     for key in ("l1", "l2"):
         if key in algo and algo[key] < 0:
             raise ConfigError(f"algo.{key}={algo[key]} must be >= 0")

@@ -1,0 +1,112 @@
+"""Observation/action chunking shared by ACT and Diffusion Policy (ref §4.8).
+
+Training windows: for transition t of an episode, the observation window is o[t-H+1 .. t]
+(H = obs_horizon) and the target chunk a[t-H+1 .. t-H+P] (P = pred_horizon), both padded at
+the episode's edges by repeating its first / last sample. At execution the policy predicts P
+actions from the last H observations and executes rows H-1 .. H-1+A-1 (A = action_horizon):
+the actions for the current step and the next A-1 ones.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+import torch
+
+
+def check_horizons(obs_horizon: int, action_horizon: int, pred_horizon: int, prefix="algo") -> None:
+    if obs_horizon < 1:
+        raise ValueError(f"{prefix}.obs_horizon={obs_horizon} must be >= 1")
+    if action_horizon < 1:
+        raise ValueError(f"{prefix}.action_horizon={action_horizon} must be >= 1")
+    if obs_horizon - 1 + action_horizon > pred_horizon:
+        raise ValueError(
+            f"{prefix}.action_horizon={action_horizon} does not fit: the executed rows "
+            f"obs_horizon-1 .. obs_horizon-2+action_horizon must lie inside pred_horizon="
+            f"{pred_horizon} (need obs_horizon - 1 + action_horizon <= pred_horizon)")
+
+
+def window_indices(episode: torch.Tensor, obs_horizon: int, pred_horizon: int):
+    """(N, H) observation and (N, P) action indices into the flat transitions, edge-padded
+    within each episode. `episode` holds the episode id of every transition (contiguous)."""
+    _, counts = torch.unique_consecutive(episode, return_counts=True)
+    first_of = torch.cumsum(counts, 0) - counts
+    starts = torch.repeat_interleave(first_of, counts)
+    ends = torch.repeat_interleave(first_of + counts - 1, counts)
+    idx = torch.arange(len(episode))
+    first = (idx - (obs_horizon - 1)).unsqueeze(1)
+    obs_idx = first + torch.arange(obs_horizon)
+    act_idx = first + torch.arange(pred_horizon)
+    lo, hi = starts.unsqueeze(1), ends.unsqueeze(1)
+    return torch.maximum(torch.minimum(obs_idx, hi), lo), torch.maximum(torch.minimum(act_idx, hi), lo)
+
+
+class MinMax(torch.nn.Module):
+    """Min-max normalisation to [-1, 1] per dimension (ref §6.5-6.6)."""
+
+    def __init__(self, dim: int):
+        super().__init__()
+        self.register_buffer("lo", torch.zeros(dim))
+        self.register_buffer("hi", torch.ones(dim))
+
+    def fit(self, x: torch.Tensor) -> "MinMax":
+        self.lo.copy_(x.min(0).values)
+        self.hi.copy_(x.max(0).values)
+        return self
+
+    def forward(self, x):
+        span = (self.hi - self.lo).clamp_min(1e-6)
+        return 2 * (x - self.lo) / span - 1
+
+    def inverse(self, y):
+        span = (self.hi - self.lo).clamp_min(1e-6)
+        return (y + 1) / 2 * span + self.lo
+
+
+class ChunkExecutor:
+    """Runs a chunk predictor in closed loop for a batch of rollouts.
+
+    Keeps the last H observations of every rollout (the first one tiled at the start) and a
+    queue of planned actions; when the queue runs dry it makes one network call for the whole
+    batch and queues rows H-1 .. H-1+A-1. With `temporal_ensemble`, every step instead asks
+    for a new chunk and averages all predictions made for the current step with weights
+    exp(-k * age) (ACT's temporal ensembling)."""
+
+    def __init__(self, predict, obs_horizon: int, action_horizon: int, pred_horizon: int,
+                 temporal_ensemble: bool = False, ensemble_k: float = 0.01):
+        self.predict = predict  # (n, H, obs) float tensor -> (n, P, act) numpy or tensor
+        self.h, self.a, self.p = obs_horizon, action_horizon, pred_horizon
+        self.ensemble, self.k = temporal_ensemble, ensemble_k
+        self.calls = 0
+
+    def reset(self, n: int) -> None:
+        self.history: deque | None = None
+        self.queue: list[np.ndarray] = []
+        self.n = n
+        self.t = 0
+        self.past: list[tuple[int, np.ndarray]] = []  # (step made, chunk) for ensembling
+
+    def _window(self, obs: np.ndarray) -> torch.Tensor:
+        if self.history is None:
+            self.history = deque([obs] * self.h, maxlen=self.h)
+        else:
+            self.history.append(obs)
+        return torch.as_tensor(np.stack(self.history, axis=1), dtype=torch.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        window = self._window(obs)
+        if self.ensemble:
+            chunk = np.asarray(self.predict(window))
+            self.calls += 1
+            self.past.append((self.t, chunk[:, self.h - 1:]))
+            self.past = [(s, c) for s, c in self.past if self.t - s < c.shape[1]]
+            preds = np.stack([c[:, self.t - s] for s, c in self.past])  # oldest first
+            w = np.exp(-self.k * np.arange(len(preds)))[:, None, None]
+            self.t += 1
+            return (preds * w).sum(0) / w.sum()
+        if not self.queue:
+            chunk = np.asarray(self.predict(window))
+            self.calls += 1
+            self.queue = [chunk[:, self.h - 1 + j] for j in range(self.a)]
+        self.t += 1
+        return self.queue.pop(0)

@@ -1,0 +1,23 @@
+# ACT: the paper's best hyperparameters (ref §6.5, §6.7).
+name: act
+epochs: 100
+batch_size: 256
+max_batches_per_epoch: null   # cap (CPU budget); null: full passes over the windows
+lr: 1.0e-4
+weight_decay: 1.0e-4
+obs_horizon: 4
+action_horizon: 4
+pred_horizon: 8
+hidden: 128
+heads: 4
+ff: 512
+enc_layers: 1
+dec_layers: 1
+latent: 8
+dropout: 0.1
+activation: relu
+kl_weight: 100.0
+temporal_ensemble: false
+smoke:                 # the budget of `experiment=smoke`
+  epochs: 2
+  max_batches_per_epoch: 5

@@ -1,0 +1,27 @@
+# Diffusion Policy: the paper's best hyperparameters (ref §6.6, §6.7).
+name: diffusion
+epochs: 50
+batch_size: 512
+max_batches_per_epoch: null   # cap (CPU budget); null: full passes over the windows
+lr: 1.0e-4
+weight_decay: 1.0e-6
+warmup_steps: 500
+obs_horizon: 4
+action_horizon: 4
+pred_horizon: 8
+down_dims: [256, 512, 1024]
+kernel: 5
+groups: 8
+step_dim: 256
+diffusion_steps: 100
+beta_schedule: squaredcos_cap_v2
+inference: ddpm        # ddpm (all diffusion_steps) | ddim (inference_steps)
+inference_steps: 10
+ema_decay: 0.9999
+smoke:                 # the budget of `experiment=smoke`
+  epochs: 2
+  batch_size: 32
+  max_batches_per_epoch: 3
+  down_dims: [32, 64]
+  inference: ddim
+  inference_steps: 4
