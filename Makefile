@@ -16,6 +16,7 @@ test:
 
 bench:
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.bench --out outputs/bench/env.json
+	$(BIN)/python -m algorithms.bench --out outputs/bench/policies.json
 
 video:
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.video --out outputs/videos/pickup.mp4
