@@ -7,7 +7,6 @@ outputs/bench/policies.json with the SPEC §8 targets beside the figures.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -18,6 +17,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 
 from algorithms.common.base import Context, build
+from bimanual.bench import machine, write_report
 
 os.environ.setdefault("TQDM_DISABLE", "1")
 
@@ -26,7 +26,9 @@ TARGETS_MS_BATCH1 = {"bc": 0.2, "act": 2.0, "diffusion_ddpm100": 250.0, "diffusi
                      "dagger": 0.2}
 
 
-class _Synthetic:
+class SyntheticDataset:
+    """Random transitions with the real shapes (observation 36, action 18, episodes)."""
+
     def __init__(self, n_eps=20, length=200):
         g = torch.Generator().manual_seed(0)
         n = n_eps * length
@@ -40,7 +42,7 @@ def _algo(name: str, **over):
     cfg.pop("smoke", None)
     for k, v in over.items():
         cfg[k] = v
-    ctx = Context(dataset=_Synthetic(), env_cfg=None, make_train_env=None, seed=0,
+    ctx = Context(dataset=SyntheticDataset(), env_cfg=None, make_train_env=None, seed=0,
                   log=lambda m, s: None)
     return build(name, cfg, ctx), cfg
 
@@ -98,12 +100,9 @@ def main(argv=None):
     report = {"results": res, "targets_ms_per_call_batch1": TARGETS_MS_BATCH1,
               "meets_targets": {k: res[k]["ms_per_call_batch1"] <= v
                                 for k, v in TARGETS_MS_BATCH1.items() if k in res},
-              "threads": 1, "torch": torch.__version__,
+              "machine": machine(),
               "note": "chunked policies: one call predicts a whole chunk (executed over 4 steps)"}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=2))
-    print(json.dumps(report, indent=2))
+    write_report(report, args.out)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,19 @@ TARGETS = {"env_ms_per_step": 0.5, "ratio_env_to_raw": 1.5, "reset_ms": 20.0,
            "controller_us_per_call": 60.0}
 
 
+def machine() -> dict:
+    return {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
+            "mujoco": mujoco.__version__, "torch": torch.__version__, "threads": 1}
+
+
+def write_report(report: dict, path: str) -> None:
+    """Write a benchmark report as JSON (and echo it)."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2))
+    print(json.dumps(report, indent=2))
+
+
 def _best_of(fn, repeats: int) -> float:
     return min(fn() for _ in range(repeats))
 
@@ -128,13 +141,8 @@ def main(argv=None):
     res = {k: round(v, 4) if isinstance(v, float) else v for k, v in res.items()}
     report = {"results": res, "targets": TARGETS,
               "meets_targets": {k: res[k] <= v for k, v in TARGETS.items()},
-              "machine": {"python": platform.python_version(), "cpu": platform.processor(),
-                          "mujoco": mujoco.__version__, "torch": torch.__version__,
-                          "threads": 1}}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=2))
-    print(json.dumps(report, indent=2))
+              "machine": machine()}
+    write_report(report, args.out)
 
 
 if __name__ == "__main__":

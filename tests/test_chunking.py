@@ -3,8 +3,7 @@ import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
-from tensordict import TensorDict
-
+from algorithms.bench import SyntheticDataset
 from algorithms.common.base import Context
 from algorithms.common.chunking import ChunkExecutor, check_horizons, window_indices
 
@@ -19,17 +18,8 @@ DIFF_CFG = dict(epochs=2, batch_size=16, max_batches_per_epoch=2, lr=1e-4, weigh
                 ema_decay=0.9999)
 
 
-class _Dataset:
-    def __init__(self, n_eps=3, length=20):
-        g = torch.Generator().manual_seed(0)
-        n = n_eps * length
-        self.data = TensorDict({"observation": torch.randn(n, 36, generator=g),
-                                "action": torch.randn(n, 18, generator=g),
-                                "episode": torch.arange(n_eps).repeat_interleave(length)}, [n])
-
-
 def _ctx():
-    return Context(dataset=_Dataset(), env_cfg=None, make_train_env=None, seed=0,
+    return Context(dataset=SyntheticDataset(n_eps=3, length=20), env_cfg=None, make_train_env=None, seed=0,
                    log=lambda m, s: None)
 
 
