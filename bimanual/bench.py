@@ -39,55 +39,76 @@ def _best_of(fn, repeats: int) -> float:
     return min(fn() for _ in range(repeats))
 
 
+class _Recorded:
+    """An env brought to the carrying phase by the expert, plus a recorded stretch of expert
+    actions and the controls they produced: env and raw MuJoCo replay the same trajectory."""
+
+    def __init__(self, env, steps: int, warmup: int):
+        from bimanual.expert import PathInsertionExpert
+
+        self.env, self.steps = env, steps
+        self.tasks = env.tasks
+        self.experts = [PathInsertionExpert(t) for t in self.tasks]
+        env.reset()
+        for t, e in zip(self.tasks, self.experts):
+            e.reset()
+            for _ in range(warmup):
+                t.step(e.act())
+        self.snap = [(t.sim.get_state(), t.t, t.ewma.copy(), t.phase_inserting) for t in self.tasks]
+        acts, self.ctrls = [], []
+        for _ in range(steps):
+            row, crow = [], []
+            for t, e in zip(self.tasks, self.experts):
+                a = e.act()
+                t.command(a)
+                crow.append(t.sim.data.ctrl.copy())
+                t.sim.step()
+                t.after_physics()
+                row.append(a)
+            acts.append(np.stack(row))
+            self.ctrls.append(crow)
+        shape = env.action_spec.shape
+        self.actions = [TensorDict({"action": torch.tensor(a, dtype=torch.float32).reshape(shape)},
+                                   env.batch_size) for a in acts]
+
+    def restore(self):
+        for t, (state, step, ewma, phase) in zip(self.tasks, self.snap):
+            t.sim.set_state(state)
+            t.t, t.ewma, t.phase_inserting = step, ewma.copy(), phase
+            t.success = t.unstable = False
+        self.env._flags[:] = False
+
+    def raw(self) -> float:
+        """Seconds per control step per simulation: the substeps alone."""
+        self.restore()
+        sims = [t.sim for t in self.tasks]
+        n = sims[0].cfg.physics.n_substeps
+        t0 = time.perf_counter()
+        for crow in self.ctrls:
+            for sim, c in zip(sims, crow):
+                sim.data.ctrl[:] = c
+                mujoco.mj_step(sim.model, sim.data, n)
+        return (time.perf_counter() - t0) / (self.steps * len(sims))
+
+    def stepped(self) -> float:
+        """Seconds per control step per simulation through `env.step`."""
+        self.restore()
+        t0 = time.perf_counter()
+        for td in self.actions:
+            self.env.step(td)
+        return (time.perf_counter() - t0) / (self.steps * len(self.tasks))
+
+
 def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
     from bimanual import make_env
-    from bimanual.expert import PathInsertionExpert
 
     torch.set_num_threads(1)
     env = make_env("zero_noise", seed=0, progress=False, overrides=["num_start_states=2"])
-    task = env.tasks[0]
-    sim = task.sim
-    expert = PathInsertionExpert(task)
-    env.reset()
-    expert.reset()
-    for _ in range(warmup):  # reach the carrying phase
-        task.step(expert.act())
-    state = sim.get_state()
-    snapshot = (task.t, task.ewma.copy(), task.phase_inserting)
-    actions, ctrls = [], []
-    for _ in range(steps):
-        a = expert.act()
-        actions.append(a)
-        task.command(a)
-        ctrls.append(sim.data.ctrl.copy())  # raw replays these: the same trajectory, same contacts
-        sim.step()
-        task.after_physics()
-    actions_t = [TensorDict({"action": torch.tensor(a, dtype=torch.float32)}, []) for a in actions]
-
-    def restore():
-        sim.set_state(state)
-        task.t, task.ewma, task.phase_inserting = snapshot[0], snapshot[1].copy(), snapshot[2]
-        task.success = task.unstable = False
-
-    def raw():
-        restore()
-        m, d = sim.model, sim.data
-        n = sim.cfg.physics.n_substeps
-        t0 = time.perf_counter()
-        for c in ctrls:
-            d.ctrl[:] = c
-            mujoco.mj_step(m, d, n)
-        return (time.perf_counter() - t0) / steps
-
-    def env_step():
-        restore()
-        t0 = time.perf_counter()
-        for td in actions_t:
-            env.step(td)
-        return (time.perf_counter() - t0) / steps
+    rec = _Recorded(env, steps, warmup)
+    task, sim, expert = rec.tasks[0], rec.tasks[0].sim, rec.experts[0]
 
     def controller():
-        restore()
+        rec.restore()
         tp, tq = sim.flange_pos(), sim.flange_quat()
         t0 = time.perf_counter()
         for _ in range(2000):
@@ -101,14 +122,14 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
         return (time.perf_counter() - t0) / 20
 
     def expert_call():
-        restore()
+        rec.restore()
         t0 = time.perf_counter()
         for _ in range(500):
             expert.act()
         return (time.perf_counter() - t0) / 500
 
-    raw_s = _best_of(raw, repeats)
-    env_s = _best_of(env_step, repeats)
+    raw_s = _best_of(rec.raw, repeats)
+    env_s = _best_of(rec.stepped, repeats)
     out = {
         "raw_mujoco_ms_per_step": raw_s * 1e3,
         "env_ms_per_step": env_s * 1e3,
@@ -118,16 +139,14 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
         "expert_us_per_call": _best_of(expert_call, repeats) * 1e6,
         "contacts_in_measured_state": int(sim.data.ncon),
     }
-    # per-simulation cost of a batched env (evaluation and collection use these)
-    benv = make_env("zero_noise", seed=0, num_envs=10, progress=False,
-                    overrides=["num_start_states=2"], demos=env.demos)
-    benv.reset()
-    zero = TensorDict({"action": torch.zeros(10, 18)}, [10])
-    zero["action"][:, 0] = zero["action"][:, 3] = zero["action"][:, 9] = zero["action"][:, 12] = 1
-    t0 = time.perf_counter()
-    for _ in range(100):
-        benv.step(zero)
-    out["batched10_ms_per_sim_step_hold_action"] = (time.perf_counter() - t0) / 1000 * 1e3
+    # a batched env (batch [10]), as evaluation and collection use it: per-simulation cost
+    benv = make_env("zero_noise", seed=0, num_envs=10, progress=False, demos=env.demos)
+    brec = _Recorded(benv, steps // 2, warmup)
+    braw = _best_of(brec.raw, repeats)
+    benv_s = _best_of(brec.stepped, repeats)
+    out.update({"batched10_raw_ms_per_sim_step": braw * 1e3,
+                "batched10_env_ms_per_sim_step": benv_s * 1e3,
+                "batched10_ratio_env_to_raw": benv_s / braw})
     return out
 
 
