@@ -29,7 +29,7 @@ import hydra  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from omegaconf import DictConfig, OmegaConf, open_dict  # noqa: E402
 
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import evaluation_steps, run_evaluation  # noqa: E402
@@ -83,11 +83,6 @@ def apply_smoke(cfg: DictConfig) -> None:
         with open_dict(cfg):
             for k, v in cfg.algo.smoke.items():
                 cfg.algo[k] = v
-
-
-def open_dict(cfg):
-    from omegaconf import open_dict as _open_dict
-    return _open_dict(cfg)
 
 
 # ------------------------------------------------------------------------------ pieces

@@ -114,13 +114,11 @@ class WaypointExpert:
                   fixed_steps=max(1, int(round(p.squeeze_time / sim.control_dt))))
         pos0, quat0 = sim.object_pose()
         lift = self._frame_targets(pos0, quat0, lift_height)
-        yaw0 = yaw_of(quat0)
         self._run(lambda: (lift[0], np.stack([grip_orientation(yaw_of(sim.object_pose()[1]))] * 2)),
                   self.close_force, p.waypoint_max_time)
         lifted = sim.object_pose()[0][2] - pos0[2]
         if lifted < 0.5 * (lift_height - p.grasp_height):
             raise PickupFailed(f"the adapter rose only {lifted * 1000:.1f} mm during the lift")
-        del yaw0
 
     def transfer(self) -> np.ndarray:
         """Carry the held adapter to the hover pose above the pins; returns the course.
@@ -214,8 +212,7 @@ class PathInsertionExpert:
     *with* the env's action noise (what datasets record and DAgger labels)."""
 
     def __init__(self, task):
-        from bimanual.task import QuadInsert  # noqa: F401  (type only)
-        self.task = task
+        self.task = task  # a bimanual.task.QuadInsert
         e = task.cfg.expert
         self.path_pid = _PID(e.path.p, e.path.i, e.path.d, e.path.integral_clamp)
         self.insert_pid = _PID(e.insert.p, e.insert.i, e.insert.d, e.insert.integral_clamp)
@@ -250,15 +247,17 @@ class PathInsertionExpert:
         mujoco.mju_negQuat(self._n, d.xquat[task.sim.object_body])
         mujoco.mju_mulQuat(self._q, peg_q, self._n)
         e = task.cfg.expert
-        if e.insert_rot_i > 0:
+        if e.insert_rot_i > 0:  # optional integral on the rotation error (off in the reference)
             rv = np.zeros(3)
             mujoco.mju_quat2Vel(rv, self._q, 1.0)
-            self.rot_integral = np.clip(self.rot_integral + rv, -e.insert_rot_clamp / e.insert_rot_i,
-                                        e.insert_rot_clamp / e.insert_rot_i)
-            extra = np.zeros(4)
-            mujoco.mju_axisAngle2Quat(extra, self.rot_integral / (np.linalg.norm(self.rot_integral) + 1e-12),
-                                      e.insert_rot_i * np.linalg.norm(self.rot_integral))
-            mujoco.mju_mulQuat(self._q, extra, self._q.copy())
+            bound = e.insert_rot_clamp / e.insert_rot_i
+            self.rot_integral = np.clip(self.rot_integral + rv, -bound, bound)
+            angle = e.insert_rot_i * np.linalg.norm(self.rot_integral)
+            if angle > 0:
+                extra = np.zeros(4)
+                axis = self.rot_integral / np.linalg.norm(self.rot_integral)
+                mujoco.mju_axisAngle2Quat(extra, axis, angle)
+                mujoco.mju_mulQuat(self._q, extra, self._q.copy())
         dq[0] = dq[1] = self._q
         return dq, vel
 

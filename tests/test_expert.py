@@ -35,3 +35,11 @@ def test_action_noise_changes_recorded_actions(demos):
         out.append(expert.act())
     assert not np.allclose(out[0], out[1])
     assert np.allclose(out[0][6:9], out[1][6:9], rtol=0.35, atol=0.03)  # within the noise band
+
+
+def test_optional_rotation_integral_still_inserts(demos):
+    cfg = load_env_config("zero_noise", ["expert.insert_rot_i=0.05"])
+    task = QuadInsert(Simulation(cfg.scene), cfg, np.random.default_rng(0))
+    expert = PathInsertionExpert(task)
+    ep = expert_episode(task, expert, demos[0], cfg.task.eval_horizon)
+    assert ep["success"] and np.abs(expert.rot_integral).max() > 0
