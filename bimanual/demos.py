@@ -330,7 +330,6 @@ def main(argv=None) -> None:
     import sys
 
     from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
 
     from bimanual.config import CONF_DIR, env_levels, validate_env_config
     from bimanual.dataset import DatasetError
@@ -356,7 +355,6 @@ def main(argv=None) -> None:
             print(json.dumps(summary, indent=1))
     except (DatasetError, ValueError, FileNotFoundError) as err:
         raise SystemExit(f"error: {err}") from err
-    del OmegaConf
 
 
 if __name__ == "__main__":
