@@ -18,7 +18,6 @@ import json
 import os
 import shutil
 import subprocess
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -167,6 +166,3 @@ def load_dataset(folder: str | os.PathLike, n_episodes: int | None = None,
         meta = dict(meta, n_episodes=n_episodes, lengths=meta["lengths"][:n_episodes])
     return ExpertDataset(data, meta, folder)
 
-
-def config_dict(cfg) -> dict:
-    return asdict(cfg)

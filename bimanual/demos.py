@@ -120,8 +120,7 @@ def config_fingerprint(cfg, with_noise: bool = False) -> str:
     checked against."""
     import hashlib
     import json
-    from dataclasses import asdict
-
+    asdict = dataclasses.asdict
     payload = {k: asdict(getattr(cfg, k)) for k in ("scene", "controller", "task")}
     payload["grip"] = [cfg.noise.strong_grip, cfg.noise.strong_grip_factor]
     if with_noise:
@@ -234,7 +233,7 @@ def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data
 
     from tqdm import tqdm
 
-    from bimanual.dataset import DatasetError, code_version, config_dict, dataset_dir, write_dataset
+    from bimanual.dataset import DatasetError, code_version, dataset_dir, write_dataset
 
     if n <= 0:
         raise ValueError(f"n must be >= 1 (episodes to generate), got {n}")
@@ -308,7 +307,7 @@ def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data
     }
     meta = {
         "env": cfg.name, "split": split, "fingerprint": fp_data, "demo_fingerprint": fp_demo,
-        "config": config_dict(cfg), "seed": seed, "demo_seeds": [demo_seed(seed, split, i) for i in good],
+        "config": dataclasses.asdict(cfg), "seed": seed, "demo_seeds": [demo_seed(seed, split, i) for i in good],
         "episode_indices": good, "imported": imported is not None,
         "lengths": [int(len(e["action"])) for e in episodes],
         "returns": [float(np.sum(e["reward"])) for e in episodes],

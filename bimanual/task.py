@@ -39,15 +39,11 @@ def decode_action(action: np.ndarray, out_quat: np.ndarray) -> int:
     for i in range(2):
         r00, r01, r10, r11, r20, r21 = action[9 * i:9 * i + 6].tolist()
         n1 = math.sqrt(r00 * r00 + r10 * r10 + r20 * r20)
-        if n1 < 1e-9:
-            out_quat[i] = _IDENTITY
-            invalid += 1
-            continue
-        x0, x1, x2 = r00 / n1, r10 / n1, r20 / n1
+        x0, x1, x2 = (r00 / n1, r10 / n1, r20 / n1) if n1 >= 1e-9 else (0.0, 0.0, 0.0)
         dot = x0 * r01 + x1 * r11 + x2 * r21
         y0, y1, y2 = r01 - dot * x0, r11 - dot * x1, r21 - dot * x2
         n2 = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-        if n2 < 1e-9:
+        if n1 < 1e-9 or n2 < 1e-9:  # no rotation defined: identity, counted
             out_quat[i] = _IDENTITY
             invalid += 1
             continue
