@@ -1,24 +1,33 @@
-# One command to set up, one to test, one to benchmark.
+# Two commands do everything on a fresh machine: `make test` and `make train`. Each first sets
+# up .venv when it is missing or older than pyproject.toml (the stamp records the last install).
 PY ?= python3.11
 VENV ?= .venv
 BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
 
-.PHONY: install test bench video clean
+.PHONY: install test train bench video clean
 
-install:
+$(STAMP): pyproject.toml
 	@command -v $(PY) >/dev/null || { echo "needs $(PY) (Python 3.11)"; exit 1; }
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -c "" 2>/dev/null || { rm -rf $(VENV); $(PY) -m venv $(VENV); }
 	$(BIN)/python -m pip install --upgrade pip
 	$(BIN)/python -m pip install -e '.[test]'
+	touch $(STAMP)
 
-test:
+install: $(STAMP)
+
+test: $(STAMP)
 	MUJOCO_GL=egl WANDB_MODE=disabled $(BIN)/python -m pytest -q tests
 
-bench:
+# the main job on its embedded defaults: BC, zero noise, 200 demos, budget=paper, seed 0
+train: $(STAMP)
+	MUJOCO_GL=egl $(BIN)/python train.py
+
+bench: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.bench --out outputs/bench/env.json
 	$(BIN)/python -m algorithms.bench --out outputs/bench/policies.json
 
-video:
+video: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.video --out outputs/videos/pickup.mp4
 
 clean:

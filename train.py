@@ -4,13 +4,18 @@
     python train.py algo=dagger env=high_noise demos=50 seed=3
     python train.py -m algo=bc,dagger env=zero_noise,high_noise seed=0,1   # a sweep
     python train.py experiment=smoke algo=dagger      # end to end in about a minute
+    python train.py algo=act budget=cpu               # a reduced budget that fits 2 cores
 
 The schedule is the paper's: `eval.num_evals` evenly spaced evaluations of `eval.rollouts`
 rollouts (one batched env, one policy call per step), the best evaluation by mean return is
-kept. The run directory holds the resolved config, CSV/wandb logs, `checkpoint.pt` (after
-every evaluation), `best_rollouts.npz` and, when finished, `results.json`. Started again with
-the same command, an unfinished run resumes from its checkpoint; a finished one is never
-overwritten. The Hydra main returns the best mean return (the Optuna objective).
+kept. Evaluation k draws its starts and noise from the run's `EVALUATION` stream k and the
+policy's sampling from `POLICY_SAMPLING` k (`bimanual.seeding`), so nothing a training
+collection sees can repeat them. The run directory holds the resolved config, CSV/wandb logs,
+`checkpoint.pt` (after every evaluation), `best_rollouts.npz` and, when finished,
+`results.json`. Started again with the same command, an unfinished run resumes from its
+checkpoint; a finished one is never overwritten. The Hydra main returns the best mean return
+(the Optuna objective). In a multirun a failing job is recorded in its run directory
+(`failed.json`, with its overrides) and the other jobs still run.
 """
 from __future__ import annotations
 
@@ -29,10 +34,14 @@ import hydra  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from omegaconf import DictConfig, OmegaConf, open_dict  # noqa: E402
+from hydra.types import RunMode  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import evaluation_steps, run_evaluation  # noqa: E402
+from algorithms.common.progress import RunProgress  # noqa: E402
+from bimanual import seeding  # noqa: E402
+from bimanual.seeding import Purpose  # noqa: E402
 
 OmegaConf.register_new_resolver("suffix", lambda s: f"_{s}" if s else "", replace=True)
 log = logging.getLogger("train")
@@ -72,43 +81,76 @@ def check_config(cfg: DictConfig) -> None:
         raise ConfigError(f"algo.beta_decay={algo.beta_decay} must be in (0, 1]")
     if cfg.demos < 1:
         raise ConfigError(f"demos={cfg.demos} must be >= 1")
+    if cfg.seed < 0:
+        raise ConfigError(f"seed={cfg.seed} must be >= 0")
     for key in ("num_evals", "rollouts", "horizon"):
         if cfg.eval[key] < 1:
             raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
+    if cfg.eval.starts not in EVAL_STARTS:
+        raise ConfigError(f"eval.starts={cfg.eval.starts!r} is not a valid choice; valid: "
+                          f"{', '.join(EVAL_STARTS)} (train: the training demos' starts, as the "
+                          f"paper; val: held-out validation demos)")
 
 
-def apply_smoke(cfg: DictConfig) -> None:
-    """`experiment=smoke`: the algorithm's own tiny budget replaces its full one."""
-    if cfg.smoke and "smoke" in cfg.algo:
-        with open_dict(cfg):
-            for k, v in cfg.algo.smoke.items():
-                cfg.algo[k] = v
+EVAL_STARTS = ("train", "val")
+# keys that may change between a run and its resume (they do not change its results)
+RESUMABLE_KEYS = ("threads", "logger")
 
 
 # ------------------------------------------------------------------------------ pieces
 def load_expert_data(cfg, env_cfg):
     from bimanual.dataset import dataset_dir, load_dataset
-    from bimanual.demos import build_dataset, config_fingerprint
+    from bimanual.demos import config_fingerprint
 
     folder = dataset_dir(cfg.data.root, env_cfg.name, "train")
-    if not (folder / "meta.json").exists():
-        if not cfg.data.generate_if_missing:
-            raise ConfigError(f"no dataset at {folder}; generate it with `python -m bimanual.demos "
-                              f"env={env_cfg.name} n={cfg.demos}` or set data.generate_if_missing=true")
-        n = max(int(cfg.demos), int(cfg.data.generate_n))
-        log.info("dataset %s is missing: generating %d expert episodes", folder, n)
-        build_dataset(env_cfg, "train", n, cfg.data.root, cfg.data.originals, seed=0,
-                      workers=int(cfg.data.workers))
+    ensure_split(cfg, env_cfg, "train", max(int(cfg.demos), int(cfg.data.generate_n)))
     return load_dataset(folder, n_episodes=int(cfg.demos),
                         expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
 
 
-def start_demos(cfg, env_cfg, dataset):
-    """The original demos whose post-grasp states start evaluation and training episodes."""
+def ensure_split(cfg, env_cfg, split: str, n: int) -> None:
+    """Generate a missing dataset split (safe when concurrent jobs need the same one)."""
+    from bimanual.dataset import dataset_dir
+    from bimanual.demos import ensure_dataset
+
+    folder = dataset_dir(cfg.data.root, env_cfg.name, split)
+    if (folder / "meta.json").exists():
+        return
+    if not cfg.data.generate_if_missing:
+        raise ConfigError(f"no dataset at {folder}; generate it with `python -m bimanual.demos "
+                          f"env={env_cfg.name} n={n}` or set data.generate_if_missing=true")
+    log.info("dataset %s is missing: generating %d expert episodes (or waiting for the job "
+             "that is)", folder, n)
+    ensure_dataset(env_cfg, split, n, cfg.data.root, cfg.data.originals, seed=0,
+                   workers=int(cfg.data.workers), lock_timeout_s=float(cfg.data.lock_timeout_s))
+
+
+def start_demos(cfg, env_cfg, dataset, split: str):
+    """The original demos of a split whose post-grasp states start episodes: `train` (the
+    training demos; training rollouts and, as in the paper, evaluation) or `val` (held out)."""
     from bimanual.demos import config_fingerprint, load_demos
 
-    tag = "imported" if dataset.meta.get("imported") else config_fingerprint(env_cfg)
-    return load_demos(Path(cfg.data.originals) / tag / "train.npz")
+    if split == "val":
+        ensure_split(cfg, env_cfg, "val", int(cfg.data.generate_n_val))
+        tag = config_fingerprint(env_cfg)  # validation demos are always our own
+    else:
+        tag = "imported" if dataset.meta.get("imported") else config_fingerprint(env_cfg)
+    return load_demos(Path(cfg.data.originals) / tag / f"{split}.npz")
+
+
+def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
+    """A checkpoint is resumed only by the config that wrote it (threads/logger may differ)."""
+    saved_path = run_dir / "config.yaml"
+    if not saved_path.exists():
+        return
+    saved = OmegaConf.to_container(OmegaConf.load(saved_path))
+    now = OmegaConf.to_container(OmegaConf.create(OmegaConf.to_yaml(cfg, resolve=True)))
+    diff = sorted(k for k in set(saved) | set(now)
+                  if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k))
+    if diff:
+        raise ConfigError(f"{run_dir} holds an unfinished run made with other settings "
+                          f"(differs in: {', '.join(diff)}); resume it with its own settings, "
+                          f"pass run_tag=<label> for a new run, or delete the folder")
 
 
 class Loggers:
@@ -140,9 +182,12 @@ class Loggers:
                 b.log_scalar(k, float(v), step=step)
 
 
+EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
+             "unstable_episodes", "invalid_rotations", "singular_steps")
+
+
 def describe(evaluation: dict) -> dict:
-    keys = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s")
-    return {k: evaluation[k] for k in keys}
+    return {k: evaluation[k] for k in EVAL_KEYS}
 
 
 # ----------------------------------------------------------------------------------- run
@@ -150,32 +195,38 @@ def run(cfg: DictConfig) -> float:
     from bimanual import make_env
     from bimanual.config import validate_env_config
 
-    apply_smoke(cfg)
     check_config(cfg)
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    hydra_cfg = HydraConfig.get()
+    budget = hydra_cfg.runtime.choices.get("budget")
+    run_dir = Path(hydra_cfg.runtime.output_dir)
     if (run_dir / "results.json").exists():
         raise ConfigError(f"{run_dir} holds a finished run (results.json); it is never "
                           f"overwritten: pass run_tag=<label> for a new run or delete the folder")
+    ckpt_path = run_dir / "checkpoint.pt"
+    if ckpt_path.exists():
+        check_resumable(run_dir, cfg)
     torch.set_num_threads(int(cfg.threads))
-    torch.manual_seed(int(cfg.seed))
-    np.random.seed(int(cfg.seed))
+    seed = int(cfg.seed)
+    np.random.seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT) % 2**32)
     env_cfg = validate_env_config(cfg.env)
     dataset = load_expert_data(cfg, env_cfg)
-    demos = start_demos(cfg, env_cfg, dataset)
+    train_demos = start_demos(cfg, env_cfg, dataset, "train")
+    eval_demos = start_demos(cfg, env_cfg, dataset, cfg.eval.starts)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-    name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{cfg.seed}"
+    name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{seed}"
     logger = Loggers(cfg, run_dir, name)
 
     def make_train_env(num_envs: int):
         return make_env(env_cfg, num_envs=num_envs, horizon=int(cfg.eval.train_horizon),
-                        demos=demos, expert_labels=True, progress=False)
+                        demos=train_demos, expert_labels=True, progress=False)
 
+    bar = None
     ctx = base.Context(dataset=dataset, env_cfg=env_cfg, make_train_env=make_train_env,
-                       seed=int(cfg.seed), log=logger)
+                       seed=seed, log=logger, progress=lambda step: bar.train(step))
+    torch.manual_seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT))  # network initialisation
     algo = base.build(cfg.algo.name, cfg.algo, ctx)
     schedule = evaluation_steps(algo.total_steps, int(cfg.eval.num_evals))
-    ckpt_path = run_dir / "checkpoint.pt"
     state = checkpoint.load(ckpt_path)
     evaluations, train_wall = [], 0.0
     if state is not None:
@@ -184,36 +235,53 @@ def run(cfg: DictConfig) -> float:
         evaluations, train_wall = state["evaluations"], state["train_wall_s"]
         log.info("resuming %s at step %d (%d evaluations done)", run_dir, algo.step, len(evaluations))
     eval_env = make_env(env_cfg, num_envs=int(cfg.eval.rollouts), horizon=int(cfg.eval.horizon),
-                        demos=demos, progress=False)
-    for k, target in enumerate(schedule):
-        if k < len(evaluations):
-            continue
-        t0 = time.perf_counter()
-        algo.train_until(target)
-        train_wall += time.perf_counter() - t0
-        eval_env.set_seed(int(cfg.seed) * 1_000 + k)
-        ev = run_evaluation(eval_env, algo, seed=int(cfg.seed) * 1_000 + k,
-                            keep_samples=bool(cfg.eval.save_best_rollouts))
-        ev["step"] = target
-        samples = ev.pop("samples", None)
-        best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
-        if samples is not None and ev["return_mean"] > best_so_far:
-            tmp = run_dir / f".best_rollouts.tmp-{os.getpid()}.npz"
-            np.savez(tmp, step=target, **samples)
-            os.replace(tmp, run_dir / "best_rollouts.npz")
-        evaluations.append(ev)
-        logger({f"eval/{m}": ev[m] for m in ("return_mean", "return_se", "success_rate", "env_steps")},
-               target)
-        log.info("eval %d/%d at step %d: return %.2f +- %.2f, success %.0f%%", k + 1, len(schedule),
-                 target, ev["return_mean"], ev["return_se"], 100 * ev["success_rate"])
-        checkpoint.save({"algo": algo.state_dict(), "rng": checkpoint.rng_state(),
-                         "evaluations": evaluations, "train_wall_s": train_wall}, ckpt_path)
+                        demos=eval_demos, progress=False)
+    bar = RunProgress(algo.total_steps, len(schedule), getattr(algo, "unit", "steps"),
+                      step=algo.step, train_wall_s=train_wall,
+                      eval_walls=[e["wall_s"] for e in evaluations],
+                      eval_max_steps=int(cfg.eval.rollouts) * int(cfg.eval.horizon),
+                      desc=f"{cfg.algo.name} {env_cfg.name} seed {seed}",
+                      enabled=bool(cfg.progress))
+    try:
+        for k, target in enumerate(schedule):
+            if k < len(evaluations):
+                continue
+            t0 = time.perf_counter()
+            bar.start_training()
+            algo.train_until(target)
+            train_wall += time.perf_counter() - t0
+            bar.end_training(train_wall)
+            bar.start_eval(k)
+            eval_env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
+            ev = run_evaluation(eval_env, algo, seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
+                                keep_samples=bool(cfg.eval.save_best_rollouts), on_step=bar.eval_step)
+            bar.end_eval(ev["wall_s"])
+            ev["step"] = target
+            samples = ev.pop("samples", None)
+            best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
+            if samples is not None and ev["return_mean"] > best_so_far:
+                tmp = run_dir / f".best_rollouts.tmp-{os.getpid()}.npz"
+                np.savez(tmp, step=target, **samples)
+                os.replace(tmp, run_dir / "best_rollouts.npz")
+            evaluations.append(ev)
+            logger({f"eval/{m}": ev[m] for m in ("return_mean", "return_se", "success_rate",
+                                                  "env_steps", "unstable_episodes")}, target)
+            log.info("eval %d/%d at step %d: return %.2f +- %.2f, success %.0f%%, unstable %d",
+                     k + 1, len(schedule), target, ev["return_mean"], ev["return_se"],
+                     100 * ev["success_rate"], ev["unstable_episodes"])
+            checkpoint.save({"algo": algo.state_dict(), "rng": checkpoint.rng_state(),
+                             "evaluations": evaluations, "train_wall_s": train_wall}, ckpt_path)
+    finally:
+        bar.close()
     best = max(evaluations, key=lambda e: e["return_mean"])
     results = {
         "algorithm": cfg.algo.name, "env": env_cfg.name, "demos": int(cfg.demos),
-        "seed": int(cfg.seed), "evaluations": [describe(e) for e in evaluations],
+        "seed": seed, "budget": budget, "eval_starts": str(cfg.eval.starts),
+        "evaluations": [describe(e) for e in evaluations],
         "best": describe(best), "train_wall_s": train_wall,
-        "rollouts": int(cfg.eval.rollouts), "dataset": str(dataset.folder),
+        "rollouts": int(cfg.eval.rollouts), "horizon": int(cfg.eval.horizon),
+        "unstable_episodes": sum(e["unstable_episodes"] for e in evaluations),
+        "dataset": str(dataset.folder),
     }
     tmp = run_dir / f".results.tmp-{os.getpid()}.json"
     tmp.write_text(json.dumps(results, indent=1))
@@ -221,13 +289,28 @@ def run(cfg: DictConfig) -> float:
     return float(best["return_mean"])
 
 
+class JobFailed(RuntimeError):
+    """One job of a multirun failed; the message names its overrides."""
+
+
 @hydra.main(config_path="conf", config_name="config", version_base=None)
 def main(cfg: DictConfig) -> float:
     try:
         return run(cfg)
     except ValueError as err:  # ConfigError, DatasetError, bad env config: a clear message
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
+        hc = HydraConfig.get()
+        if hc.mode != RunMode.MULTIRUN:
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+        # a multirun goes on with the other jobs; this one is recorded where its results
+        # would have been, and Hydra reports it (with the overrides) when the sweep ends
+        overrides = list(hc.overrides.task)
+        run_dir = Path(hc.runtime.output_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "failed.json").write_text(json.dumps(
+            {"overrides": overrides, "error": str(err), "job": hc.job.num}, indent=1))
+        log.error("job %s [%s] failed: %s", hc.job.num, " ".join(overrides), err)
+        raise JobFailed(f"job {hc.job.num} [{' '.join(overrides)}] failed: {err}") from err
 
 
 if __name__ == "__main__":

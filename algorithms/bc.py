@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from algorithms.common.base import Algorithm, register
 from algorithms.common.networks import GaussianPolicy, add_elastic_net_grad_, elastic_net
 from algorithms.common.normalizers import Normalizer
+from bimanual.seeding import Purpose
 
 
 class GaussianImitator(Algorithm):
@@ -24,8 +24,8 @@ class GaussianImitator(Algorithm):
         self.norm = Normalizer(fit_obs.shape[1], cfg.obsnorm).fit(fit_obs)
         self.policy = GaussianPolicy(fit_obs.shape[1], 18, list(cfg.hidden), cfg.activation)
         self.opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.lr)
-        self.gen = torch.Generator().manual_seed(self.ctx.seed)
-        self.eval_gen = torch.Generator().manual_seed(self.ctx.seed)
+        self.gen = self.ctx.torch_generator(Purpose.MINIBATCH)
+        self.eval_gen = self.ctx.torch_generator(Purpose.POLICY_SAMPLING)  # reseeded per evaluation
 
     def update(self, obs: torch.Tensor, act: torch.Tensor) -> float:
         """One Adam step on NLL + elastic net; returns the NLL."""
@@ -71,14 +71,12 @@ class BC(GaussianImitator):
     def train_until(self, step: int) -> None:
         cfg = self.cfg
         n = len(self.obs)
-        bar = tqdm(total=step - self.step, desc="bc", leave=False, mininterval=1.0)
         while self.step < step:
             idx = torch.randint(n, (cfg.batch_size,), generator=self.gen)
             nll = self.update(self.obs[idx], self.act_data[idx])
             self.step += 1
-            bar.update()
+            self.ctx.progress(self.step)
             if self.step % cfg.log_every == 0:
                 penalty = float(elastic_net(self.policy, cfg.l1, cfg.l2))
                 self.ctx.log({"train/nll": nll, "train/loss": nll + penalty,
                               "train/log_std": float(self.policy.log_std.detach().mean())}, self.step)
-        bar.close()

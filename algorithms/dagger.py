@@ -14,10 +14,10 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.collectors import Collector
-from tqdm import tqdm
 
 from algorithms.bc import GaussianImitator
 from algorithms.common.base import register
+from bimanual.seeding import Purpose
 
 
 class _BetaMixture(nn.Module):
@@ -51,7 +51,7 @@ class DAgger(GaussianImitator):
         cfg = self.cfg
         if self._env is None:
             self._env = self.ctx.make_train_env(cfg.rollouts_per_round)
-        self._env.set_seed(self.ctx.seed * 100_003 + round_index)
+        self._env.reseed(self.ctx.seed_stream(Purpose.COLLECTION, round_index))
         horizon = self._env.horizon
         module = TensorDictModule(_BetaMixture(self, self.beta(round_index)),
                                   in_keys=["observation", "expert_action"], out_keys=["action"])
@@ -64,24 +64,28 @@ class DAgger(GaussianImitator):
 
     def fit(self) -> float:
         """`epochs` shuffled passes over the aggregate, capped at `max_updates_per_round`
-        minibatches (the aggregate grows every round, so uncapped refits cost O(rounds^2))."""
+        minibatches when set (the aggregate grows every round, so uncapped refits cost
+        O(rounds^2): `budget=cpu` caps them)."""
         cfg = self.cfg
         n = len(self.agg_obs)
-        cap = cfg.max_updates_per_round or float("inf")
+        per_epoch = -(-n // cfg.batch_size)
+        total = min(cfg.epochs * per_epoch, cfg.max_updates_per_round or float("inf"))
         last, updates = float("nan"), 0
         for _ in range(cfg.epochs):
             perm = torch.randperm(n, generator=self.gen)
             for start in range(0, n, cfg.batch_size):
-                if updates >= cap:
+                if updates >= total:
                     return last
                 idx = perm[start:start + cfg.batch_size]
                 last = self.update(self.agg_obs[idx], self.agg_act[idx])
                 updates += 1
+                self.ctx.progress(self.step + 0.5 + 0.5 * updates / total)
         return last
 
     def train_until(self, step: int) -> None:
-        for _ in tqdm(range(step - self.step), desc="dagger rounds", leave=False):
+        while self.step < step:
             obs, labels = self.collect(self.step)
+            self.ctx.progress(self.step + 0.5)
             self.agg_obs = torch.cat([self.agg_obs, obs])
             self.agg_act = torch.cat([self.agg_act, labels])
             nll = self.fit()

@@ -88,8 +88,47 @@ def episodes_to_tensordict(episodes: list[dict]) -> TensorDict:
     }, batch_size=[n])
 
 
-def write_dataset(folder: Path, episodes: list[dict], meta: dict) -> Path:
-    """Write atomically: everything goes to `<folder>.tmp-<pid>`, then one rename."""
+def generation_lock(target: str | os.PathLike, timeout_s: float):
+    """An exclusive lock for generating `target` (a dataset folder or cache file).
+
+    One process generates while concurrent jobs (a multirun, several workers) wait and then
+    load what it wrote. The lock is an OS advisory lock (`filelock`, fcntl on POSIX): a holder
+    that dies releases it, so a stale lock file never blocks; a live holder is waited on for
+    at most `timeout_s` seconds. Use it as a context manager."""
+    from filelock import FileLock
+
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return _NamedLock(FileLock(str(target.parent / f".{target.name}.lock"), timeout=timeout_s))
+
+
+class _NamedLock:
+    """A `FileLock` whose timeout error names the lock file and what to do."""
+
+    def __init__(self, lock):
+        self.lock = lock
+
+    def __enter__(self):
+        from filelock import Timeout
+
+        try:
+            self.lock.acquire()
+        except Timeout as err:
+            raise DatasetError(
+                f"waited {self.lock.timeout:.0f} s for {self.lock.lock_file}: another process is "
+                f"still generating this data. Wait for it, raise data.lock_timeout_s, or, if no "
+                f"generation is running, delete {self.lock.lock_file}") from err
+        return self
+
+    def __exit__(self, *exc):
+        self.lock.release()
+        return False
+
+
+def write_dataset(folder: Path, episodes: list[dict], meta: dict,
+                  extra_files: dict[str, str] | None = None) -> Path:
+    """Write atomically: everything goes to `<folder>.tmp-<pid>`, then one rename (so a
+    folder that exists is complete). `extra_files`: name -> text, written beside meta.json."""
     folder = Path(folder)
     if folder.exists():
         raise DatasetError(f"{folder} already exists; delete it to regenerate, or load it")
@@ -102,6 +141,8 @@ def write_dataset(folder: Path, episodes: list[dict], meta: dict) -> Path:
         meta = dict(meta, format_version=FORMAT_VERSION, n_episodes=len(episodes),
                     n_transitions=int(td.shape[0]), checksum=_checksum(tmp / "data"))
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
+        for name, text in (extra_files or {}).items():
+            (tmp / name).write_text(text)
         os.replace(tmp, folder)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -141,20 +141,25 @@ def generate_demos(cfg, seeds, progress: bool = True) -> list[OriginalDemo]:
             for s in tqdm(list(seeds), desc="original demos", disable=not progress, leave=False)]
 
 
-def default_start_demos(cfg, progress: bool = True) -> list[OriginalDemo]:
-    """A small cached pool of original demos, for environments made without a demo set."""
+def default_start_demos(cfg, progress: bool = True, lock_timeout_s: float = 3600.0
+                        ) -> list[OriginalDemo]:
+    """A small cached pool of original demos, for environments made without a demo set.
+    Concurrent first uses build it once (under a lock); the others wait and load it."""
+    from bimanual.dataset import generation_lock
+
     root = Path(cfg.cache_dir)
     if not root.is_absolute():
         from bimanual.config import CONF_DIR
         root = CONF_DIR.parent / root
     path = root / f"starts_{config_fingerprint(cfg)}_{cfg.num_start_states}.npz"
-    if path.exists():
-        try:
-            return load_demos(path)
-        except ValueError:
-            pass  # a damaged cache is rebuilt below
-    demos = generate_demos(cfg, range(10_000, 10_000 + cfg.num_start_states), progress)
-    save_demos(demos, path)
+    with generation_lock(path, lock_timeout_s):
+        if path.exists():
+            try:
+                return load_demos(path)
+            except ValueError:
+                pass  # a damaged cache is rebuilt below
+        demos = generate_demos(cfg, range(10_000, 10_000 + cfg.num_start_states), progress)
+        save_demos(demos, path)
     return demos
 
 
@@ -167,10 +172,14 @@ def demo_seed(base_seed: int, split: str, index: int) -> int:
     return base_seed * 1_000_000 + SPLIT_SEED_OFFSET[split] + index
 
 
-def episode_seed(base_seed: int, split: str, index: int, env_name: str) -> list[int]:
+def episode_seed(base_seed: int, split: str, index: int, env_name: str) -> np.random.SeedSequence:
+    """The noise stream of expert episode `index` of a split at one noise level."""
     import zlib
 
-    return [base_seed, SPLIT_SEED_OFFSET[split] + index, zlib.crc32(env_name.encode())]
+    from bimanual import seeding
+
+    return seeding.stream(base_seed, seeding.Purpose.DATASET, SPLIT_SEED_OFFSET[split] + index,
+                          zlib.crc32(env_name.encode()))
 
 
 _WORKER: dict = {}
@@ -219,14 +228,41 @@ def _work(job: dict) -> dict:
                 length=ep["length"], **{"return": ep["return"]})
 
 
+def ensure_dataset(cfg, split: str, n: int, root="data/datasets", originals="data/original",
+                   seed: int = 0, workers: int = 2, lock_timeout_s: float = 3600.0,
+                   progress: bool = True) -> bool:
+    """Make sure the dataset of (level, split) exists; generate `n` episodes if it does not.
+
+    Safe under concurrent jobs: the first takes the generation lock and builds, the others
+    wait on it and then find the finished folder. Returns True when this call generated."""
+    from bimanual.dataset import dataset_dir, generation_lock
+
+    out = dataset_dir(root, cfg.name, split)
+    if (out / "meta.json").exists():
+        return False
+    with generation_lock(out, lock_timeout_s):
+        if (out / "meta.json").exists():
+            return False  # another job finished it while we waited
+        _build_dataset(cfg, split, n, root, originals, seed, workers, None, progress)
+    return True
+
+
 def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data/original",
                   seed: int = 0, workers: int = 2, imported: list[OriginalDemo] | None = None,
-                  progress: bool = True) -> dict:
+                  progress: bool = True, lock_timeout_s: float = 3600.0) -> dict:
     """Generate `n` successful expert episodes for one env and split; resumable.
 
     Finished episodes and original demos are kept as parts on disk, so a killed run started
     again continues where it stopped. Failed episodes are replaced by the next seeds (the set
-    stays a pure function of `seed`). Returns the summary (also saved beside the dataset)."""
+    stays a pure function of `seed`). Returns the summary (also saved beside the dataset).
+    Holds the generation lock of the dataset folder while it works."""
+    from bimanual.dataset import dataset_dir, generation_lock
+
+    with generation_lock(dataset_dir(root, cfg.name, split), lock_timeout_s):
+        return _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress)
+
+
+def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress) -> dict:
     import json
     import multiprocessing as mp
     import time
@@ -246,7 +282,7 @@ def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data
     parts = out.parent / f".{split}.parts-{fp_data}"
     for d in (demo_dir, parts):
         d.mkdir(parents=True, exist_ok=True)
-        probe = d / ".write-test"
+        probe = d / f".write-test-{os.getpid()}"  # own name: other levels share demo_dir
         try:
             probe.write_text("ok")
             probe.unlink()
@@ -313,11 +349,11 @@ def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data
         "returns": [float(np.sum(e["reward"])) for e in episodes],
         "code_version": code_version(), "summary": summary,
     }
-    write_dataset(out, episodes, meta)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    # the original demos of this split, merged: start states for environments and DAgger
+    # the original demos of this split, merged (start states for environments and DAgger),
+    # written *before* the dataset's one rename: a dataset that exists has its start states
     merged = [load_demos(demo_dir / f"demo_{i:05d}.npz")[0] for i in good]
     save_demos(merged, Path(originals) / tag / f"{split}.npz")
+    write_dataset(out, episodes, meta, extra_files={"summary.json": json.dumps(summary, indent=1)})
     import shutil
     shutil.rmtree(parts, ignore_errors=True)
     return summary

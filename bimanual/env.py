@@ -8,6 +8,15 @@ batch, not once per simulation.
 Keys: `observation` (36, float32), `action` (18), `reward`, `done`/`terminated`/`truncated`,
 `success` (the insertion test), `unstable` (the physics diverged: the episode ends and the next
 reset restores a clean state).
+
+Divergence is never a way out: the step on which a simulation becomes unstable is charged the
+worst per-step reward (`QuadInsert.worst_step_reward`, -2 with the paper's reward) for itself
+and every step left up to the horizon, so an episode that blows up scores exactly as badly as
+surviving to the horizon with the worst possible reward at every step.
+
+Seeding: `reseed(seed_sequence)` (or TorchRL's `set_seed(int)`) spawns one stream for the
+start-demo draws and one per simulation for its noise; callers take the sequence from
+`bimanual.seeding` so that evaluation and training collection never share a stream.
 """
 from __future__ import annotations
 
@@ -80,8 +89,12 @@ class BimanualEnv(EnvBase):
         self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=b)
 
     # --------------------------------------------------------------------------- seeding
-    def _set_seed(self, seed: int | None):
-        ss = np.random.SeedSequence(seed)
+    def reseed(self, seed: np.random.SeedSequence) -> None:
+        """Seed the start draws and every simulation's noise from one seed sequence."""
+        self._set_seed(seed)
+
+    def _set_seed(self, seed: int | np.random.SeedSequence | None):
+        ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         children = ss.spawn(self.n + 1)
         self._rng = np.random.default_rng(children[0])
         for task, child in zip(self.tasks, children[1:]):
@@ -130,8 +143,8 @@ class BimanualEnv(EnvBase):
                 self._rew[i] = 0.0  # finished and not reset yet: hold still, stay done
                 continue
             task.step(actions[i])
-            if task.unstable:
-                self._rew[i] = 0.0  # keep the last finite observation
+            if task.unstable:  # keep the last finite observation; charge the rest of the episode
+                self._rew[i] = task.worst_step_reward * (self.horizon - task.t + 1)
                 self._flags[i] = (True, False, False, True)
                 continue
             self._obs[i] = task.observe()
@@ -143,6 +156,12 @@ class BimanualEnv(EnvBase):
         return self._pack(reward=True)
 
     # ------------------------------------------------------------------------ extras
+    def counters(self) -> dict[str, int]:
+        """Running totals over all simulations: 6-D rotations that were invalid (mapped to the
+        identity) and control steps whose OSC needed the singular-case pseudo-inverse."""
+        return {"invalid_rotations": sum(t.invalid_rotations for t in self.tasks),
+                "singular_steps": sum(t.osc.singular_steps for t in self.tasks)}
+
     def render(self, index: int = 0, camera: str = "front", width: int | None = None,
                height: int | None = None) -> np.ndarray:
         """Offscreen RGB frame (H, W, 3) of simulation `index` (set MUJOCO_GL=egl headless)."""

@@ -14,6 +14,7 @@ import mujoco
 
 import numpy as np
 
+from bimanual import seeding
 from bimanual.config import EnvConfig
 from bimanual.controller import OperationalSpaceController
 from bimanual.demos import OriginalDemo
@@ -153,7 +154,7 @@ class WaypointExpert:
     def original_demo(self, seed: int) -> OriginalDemo:
         """One original demo from its own seed: draw the start, pick up, save state, transfer."""
         s = self.cfg.task.start
-        rng = np.random.default_rng(seed)
+        rng = seeding.generator(seed, seeding.Purpose.ORIGINAL_DEMO)
         x = rng.uniform(*s.x_range)
         y = rng.uniform(*s.y_range)
         yaw = math.radians(rng.uniform(*s.yaw_deg_range))

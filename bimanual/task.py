@@ -98,6 +98,8 @@ class QuadInsert:
         self._terms = np.zeros((2, 6))
         r = cfg.task.reward
         self._scales = np.array([r.pos_scale] * 3 + [r.quat_scale] * 3)
+        # the reward's minimum per step: every exp term 0, both arms' time penalty
+        self.worst_step_reward = -2.0 * r.time_penalty
 
     # ---------------------------------------------------------------------------- episode
     def reset(self, demo: OriginalDemo) -> np.ndarray:

@@ -1,7 +1,11 @@
-# `python train.py [algo=<name>] [env=<level>] [demos=N] [seed=S] [experiment=smoke] ...`
+# `python train.py [algo=<name>] [env=<level>] [budget=paper|cpu|smoke] [demos=N] [seed=S] ...`
+# Precedence: algo/<name>.yaml (hyperparameters) < budget/<budget>/<name>.yaml (training
+# length) < experiment < anything on the command line.
 defaults:
   - env: zero_noise
   - algo: bc
+  - budget: paper
+  - budget@algo: ${budget}/${algo}
   - logger: default
   - _self_
   - experiment: null
@@ -9,19 +13,22 @@ defaults:
 demos: 200        # expert episodes to train on: the first N of the dataset (50/100/200)
 seed: 0
 threads: 1        # torch CPU threads per run
+progress: true    # one progress bar for the whole run, with its ETA
 run_tag: ""       # optional label; part of the run directory
-smoke: false      # set by experiment=smoke
 
 data:
   root: data/datasets
   originals: data/original
   generate_if_missing: true
   generate_n: 200      # episodes to generate when the dataset is missing (>= demos)
+  generate_n_val: 50   # validation episodes to generate when eval.starts=val needs them
   workers: 2
+  lock_timeout_s: 7200 # how long a job waits for another one generating the same dataset
 
 eval:
   num_evals: 10        # evenly spaced over training
   rollouts: 10         # per evaluation, stepped as one batch
+  starts: train        # train: original demos of the training split (the paper) | val: held out
   horizon: ${env.task.eval_horizon}
   train_horizon: ${env.task.train_horizon}   # horizon of training rollouts (DAgger)
   save_best_rollouts: true
@@ -32,9 +39,9 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [algo, env, demos, seed, run_tag, experiment]
+        exclude_keys: [algo, env, demos, seed, run_tag, experiment, budget]
   run:
-    dir: outputs/runs/${algo.name}/${env.name}/demos${demos}_seed${seed}${suffix:${run_tag}}${suffix:${hydra:job.override_dirname}}
+    dir: outputs/runs/${algo.name}/${env.name}/${hydra:runtime.choices.budget}/demos${demos}_seed${seed}${suffix:${run_tag}}${suffix:${hydra:job.override_dirname}}
   sweep:
     dir: outputs/runs
-    subdir: ${algo.name}/${env.name}/demos${demos}_seed${seed}${suffix:${run_tag}}${suffix:${hydra:job.override_dirname}}
+    subdir: ${algo.name}/${env.name}/${hydra:runtime.choices.budget}/demos${demos}_seed${seed}${suffix:${run_tag}}${suffix:${hydra:job.override_dirname}}

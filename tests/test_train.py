@@ -41,9 +41,12 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     res = json.loads((run_dir / "results.json").read_text())
     assert res["algorithm"] == algo and res["env"] == "zero_noise" and res["demos"] == 2
     assert len(res["evaluations"]) == n_evals
+    assert res["budget"] == "smoke" and res["eval_starts"] == "train"
     for e in res["evaluations"]:
-        assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s"}
+        assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
+                          "unstable_episodes", "invalid_rotations", "singular_steps"}
         assert 0.0 <= e["success_rate"] <= 1.0 and e["env_steps"] > 0
+        assert 0 <= e["unstable_episodes"] <= res["rollouts"]
     assert res["best"]["return_mean"] == max(e["return_mean"] for e in res["evaluations"])
     assert res["train_wall_s"] > 0
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "best_rollouts.npz").exists()
@@ -67,17 +70,65 @@ def test_finished_run_is_never_overwritten(data, tmp_path):
     assert (tmp_path / "run" / "results.json").read_text() == before
 
 
-def test_multirun_two_jobs(data, tmp_path):
-    r = train(["-m", "algo=bc", "seed=0,1", f"hydra.sweep.dir={tmp_path}/sweep"], data)
+def test_parallel_sweep_from_a_fresh_checkout(tmp_path):
+    """Two parallel jobs need the same missing dataset: one generates, the other waits."""
+    fresh = tmp_path / "fresh-data"
+    r = train(["-m", "algo=bc,dagger", "hydra/launcher=parallel",
+               f"hydra.sweep.dir={tmp_path}/sweep"], fresh)
     assert r.returncode == 0, r.stdout + r.stderr
     runs = sorted((tmp_path / "sweep").rglob("results.json"))
-    assert len(runs) == 2
-    seeds = sorted(json.loads(p.read_text())["seed"] for p in runs)
-    assert seeds == [0, 1]
+    assert sorted(json.loads(p.read_text())["algorithm"] for p in runs) == ["bc", "dagger"]
+
+
+def test_a_failing_job_is_reported_and_the_others_finish(warm, tmp_path):
+    r = train(["-m", "algo=bc", "algo.lr=1e-3,-1", f"hydra.sweep.dir={tmp_path}/sweep"], warm)
+    assert r.returncode != 0
+    assert "algo.lr=-1" in r.stdout + r.stderr
+    done = list((tmp_path / "sweep").rglob("results.json"))
+    failed = list((tmp_path / "sweep").rglob("failed.json"))
+    assert len(done) == 1 and len(failed) == 1
+    record = json.loads(failed[0].read_text())
+    assert "algo.lr=-1" in record["overrides"] and "algo.lr" in record["error"]
+
+
+def test_command_line_beats_the_budget(warm, tmp_path):
+    r = train(["algo=bc", "algo.iterations=300", f"hydra.run.dir={tmp_path}/run"], warm)
+    assert r.returncode == 0, r.stdout + r.stderr
+    res = check_results(tmp_path / "run", "bc")
+    assert [e["step"] for e in res["evaluations"]] == [150, 300]
+
+
+def test_budgets_compose_in_order():
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
+        def algo(*overrides):
+            return compose(config_name="config", overrides=list(overrides)).algo
+        paper = algo("algo=dagger")
+        assert (paper.rollouts_per_round, paper.epochs, paper.max_updates_per_round) == (16, 64, None)
+        cpu = algo("algo=dagger", "budget=cpu")
+        assert (cpu.rollouts_per_round, cpu.max_updates_per_round) == (4, 2000)
+        assert algo("algo=act").max_batches_per_epoch is None and algo("algo=act").epochs == 100
+        assert algo("algo=diffusion").batch_size == 512 and algo("algo=diffusion").epochs == 50
+        assert algo("algo=bc", "experiment=smoke").iterations == 200
+        assert algo("algo=bc", "experiment=smoke", "algo.iterations=3000").iterations == 3000
+        assert algo("algo=act", "budget=cpu", "algo.max_batches_per_epoch=7").max_batches_per_epoch == 7
+
+
+def test_evaluation_on_held_out_starts(warm, tmp_path):
+    r = train(["algo=bc", "eval.starts=val", f"hydra.run.dir={tmp_path}/run"], warm)
+    assert r.returncode == 0, r.stdout + r.stderr
+    res = json.loads((tmp_path / "run" / "results.json").read_text())
+    assert res["eval_starts"] == "val"
+    val = list(warm.glob("orig/*/val.npz"))
+    train_demos = list(warm.glob("orig/*/train.npz"))
+    from bimanual.demos import load_demos
+    assert val and not ({d.seed for d in load_demos(val[0])}
+                        & {d.seed for d in load_demos(train_demos[0])})
 
 
 def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
-    args = ["algo=bc", "algo.smoke.iterations=1600", "eval.num_evals=4"]
+    args = ["algo=bc", "algo.iterations=1600", "eval.num_evals=4"]
     full = train(args + [f"hydra.run.dir={tmp_path}/full"], data)
     assert full.returncode == 0, full.stdout + full.stderr
     ref = json.loads((tmp_path / "full" / "results.json").read_text())
@@ -104,6 +155,8 @@ def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
     (["env=nope"], "zero_noise"),
     (["algo.lr=0"], "algo.lr"),
     (["algo.batch_size=-1"], "algo.batch_size"),
+    (["budget=other"], "paper"),  # Hydra lists the valid budgets
+    (["eval.starts=other"], "valid: train, val"),
     (["demos=3"], "holds 2"),
     (["env.controller.kp=25"], "another scene/controller/task/expert config"),
 ])
@@ -112,3 +165,14 @@ def test_bad_input_fails_before_training(override, msg, warm, tmp_path):
     assert r.returncode != 0
     assert msg in r.stdout + r.stderr
     assert not (tmp_path / "bad" / "checkpoint.pt").exists()
+
+
+def test_a_checkpoint_is_resumed_only_by_its_own_settings(warm, tmp_path):
+    args = ["algo=bc", f"hydra.run.dir={tmp_path}/run"]
+    assert train(args, warm).returncode == 0
+    (tmp_path / "run" / "results.json").unlink()  # as if killed after the last checkpoint
+    ckpt = (tmp_path / "run" / "checkpoint.pt").read_bytes()
+    other = train(args + ["algo.lr=1e-3"], warm)
+    assert other.returncode != 0 and "differs in: algo" in other.stderr
+    assert (tmp_path / "run" / "checkpoint.pt").read_bytes() == ckpt  # untouched
+    assert train(args, warm).returncode == 0  # its own settings resume it

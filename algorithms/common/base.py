@@ -13,15 +13,32 @@ import numpy as np
 import torch
 
 
+def _no_progress(step: float) -> None:
+    pass
+
+
 @dataclass
 class Context:
-    """What an algorithm may use: the expert data, env factories and the run's seed."""
+    """What an algorithm may use: the expert data, env factories, the run's seed streams, a
+    logger and a progress callback."""
 
     dataset: Any  # bimanual.dataset.ExpertDataset
     env_cfg: Any  # bimanual.config.EnvConfig
-    make_train_env: Callable[..., Any]  # (num_envs, seed) -> BimanualEnv with expert labels
+    make_train_env: Callable[..., Any]  # (num_envs) -> BimanualEnv with expert labels
     seed: int
     log: Callable[[dict, int], None]  # per-step metrics
+    progress: Callable[[float], None] = _no_progress  # training reached this step (fractional ok)
+
+    def torch_generator(self, purpose, *index) -> torch.Generator:
+        """A torch generator on the run's stream for `purpose` (`bimanual.seeding.Purpose`)."""
+        from bimanual import seeding
+
+        return seeding.torch_generator(self.seed, purpose, *index)
+
+    def seed_stream(self, purpose, *index) -> np.random.SeedSequence:
+        from bimanual import seeding
+
+        return seeding.stream(self.seed, purpose, *index)
 
 
 class Algorithm:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from algorithms.common.base import Algorithm
 from algorithms.common.chunking import ChunkExecutor, MinMax, check_horizons, window_indices
+from bimanual.seeding import Purpose
 
 
 class ChunkedImitator(Algorithm):
@@ -23,7 +23,7 @@ class ChunkedImitator(Algorithm):
         self.obs_idx, self.act_idx = window_indices(data["episode"], cfg.obs_horizon, cfg.pred_horizon)
         self.obs_norm = MinMax(self.obs.shape[1]).fit(self.obs)
         self.act_norm = MinMax(self.actions.shape[1]).fit(self.actions)
-        self.gen = torch.Generator().manual_seed(ctx.seed)
+        self.gen = ctx.torch_generator(Purpose.MINIBATCH)
         self.total_steps = int(cfg.epochs)
         self.executor = ChunkExecutor(self._predict_raw, cfg.obs_horizon, cfg.action_horizon,
                                       cfg.pred_horizon, bool(cfg.get("temporal_ensemble", False)))
@@ -51,8 +51,7 @@ class ChunkedImitator(Algorithm):
             perm = torch.randperm(len(self.obs), generator=self.gen)
             total, count = 0.0, 0
             nb = self.batches_per_epoch()
-            for b in tqdm(range(nb), desc=f"{self.name} epoch {self.step + 1}", leave=False,
-                          mininterval=1.0):
+            for b in range(nb):
                 idx = perm[b * cfg.batch_size:(b + 1) * cfg.batch_size]
                 obs_w = self.obs_norm(self.obs[self.obs_idx[idx]])
                 chunk = self.act_norm(self.actions[self.act_idx[idx]])
@@ -63,6 +62,7 @@ class ChunkedImitator(Algorithm):
                 self.after_update()
                 total += float(loss.detach())
                 count += 1
+                self.ctx.progress(self.step + (b + 1) / nb)
             self.step += 1
             self.ctx.log({"train/loss": total / max(count, 1)}, self.step)
 

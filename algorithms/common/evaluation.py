@@ -2,7 +2,8 @@
 
 All rollouts of an evaluation live in one batched env (batch [rollouts]); the policy is called
 once per step for all of them. A rollout that ends stays done (the env holds it) until the
-last one ends.
+last one ends. A diverged rollout ends with the env's charge for its remaining steps (see
+`bimanual.env`), so divergence can never beat surviving.
 """
 from __future__ import annotations
 
@@ -21,15 +22,23 @@ def evaluation_steps(total: int, num_evals: int) -> list[int]:
     return pts
 
 
-def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True) -> dict:
-    """Roll every simulation of `env` out once with `policy` (an `Algorithm`)."""
+def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True, on_step=None) -> dict:
+    """Roll every simulation of `env` out once with `policy` (an `Algorithm`).
+
+    `seed` seeds the policy's own sampling for these episodes (the caller seeds the env).
+    Besides return, success and steps, the result counts what went wrong: episodes whose
+    physics diverged (`unstable_episodes`; the env charged them the worst reward up to the
+    horizon), invalid 6-D rotations in the policy's actions and singular OSC steps.
+    `on_step(steps_so_far)` is called after every batched step (progress display)."""
     n = env.n
     t0 = time.perf_counter()
+    before = env.counters()
     td = env.reset()
     policy.reset_policy(n, seed)
     done = np.zeros(n, dtype=bool)
     returns = np.zeros(n)
     success = np.zeros(n, dtype=bool)
+    unstable = np.zeros(n, dtype=bool)
     lengths = np.zeros(n, dtype=int)
     obs_log, act_log, ep_log = [], [], []
     steps = 0
@@ -46,19 +55,27 @@ def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True) -> dic
         r = out["reward"].reshape(n).numpy()
         d = out["done"].reshape(n).numpy()
         s = out["success"].reshape(n).numpy()
+        u = out["unstable"].reshape(n).numpy()
         live = ~done
         returns[live] += r[live]
         lengths[live] += 1
         success |= s & live
+        unstable |= u & live
         steps += int(live.sum())
         done |= d
         td = out
+        if on_step is not None:
+            on_step(steps)
+    after = env.counters()
     res = {
         "return_mean": float(returns.mean()),
         "return_se": float(returns.std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0,
         "success_rate": float(success.mean()),
         "env_steps": int(steps),
         "wall_s": time.perf_counter() - t0,
+        "unstable_episodes": int(unstable.sum()),
+        "invalid_rotations": int(after["invalid_rotations"] - before["invalid_rotations"]),
+        "singular_steps": int(after["singular_steps"] - before["singular_steps"]),
         "returns": returns.tolist(),
         "lengths": lengths.tolist(),
     }

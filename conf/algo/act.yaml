@@ -18,6 +18,3 @@ dropout: 0.1
 activation: relu
 kl_weight: 100.0
 temporal_ensemble: false
-smoke:                 # the budget of `experiment=smoke`
-  epochs: 2
-  max_batches_per_epoch: 5

@@ -10,6 +10,3 @@ l1: 1.0e-4
 l2: 1.0e-4
 deterministic_eval: false
 log_every: 1000
-smoke:                 # the budget of `experiment=smoke`
-  iterations: 200
-  log_every: 50

@@ -18,10 +18,3 @@ beta_schedule: squaredcos_cap_v2
 inference: ddpm        # ddpm (all diffusion_steps) | ddim (inference_steps)
 inference_steps: 10
 ema_decay: 0.9999
-smoke:                 # the budget of `experiment=smoke`
-  epochs: 2
-  batch_size: 32
-  max_batches_per_epoch: 3
-  down_dims: [32, 64]
-  inference: ddim
-  inference_steps: 4

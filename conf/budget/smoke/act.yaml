@@ -1,0 +1,2 @@
+epochs: 2
+max_batches_per_epoch: 5

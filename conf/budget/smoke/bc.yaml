@@ -1,0 +1,2 @@
+iterations: 200
+log_every: 50

@@ -1,0 +1,102 @@
+"""Concurrent jobs on missing data: one generates under a lock, the others wait and load;
+a dead holder never blocks; a live one is waited on with a timeout that names the lock."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from bimanual.dataset import DatasetError, dataset_dir, generation_lock, load_dataset
+from bimanual.demos import ensure_dataset
+
+ROOT = Path(__file__).resolve().parents[1]
+ENSURE = """
+import json, sys
+from bimanual.config import load_env_config
+from bimanual.demos import ensure_dataset
+cfg = load_env_config("zero_noise")
+made = ensure_dataset(cfg, "train", 1, sys.argv[1], sys.argv[2], workers=1, progress=False,
+                      lock_timeout_s=float(sys.argv[3]))
+print(json.dumps({"generated": made}))
+"""
+HOLD = """
+import sys, time
+from bimanual.dataset import generation_lock
+with generation_lock(sys.argv[1], 5):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+
+
+def _python(code, *args, wait=True):
+    env = dict(os.environ, MUJOCO_GL="egl")
+    cmd = [sys.executable, "-c", code, *map(str, args)]
+    if wait:
+        return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_two_processes_on_one_missing_dataset_both_succeed_with_identical_data(tmp_path):
+    root, orig = tmp_path / "ds", tmp_path / "orig"
+    procs = [_python(ENSURE, root, orig, 300, wait=False) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    made = sorted(json.loads(o.strip().splitlines()[-1])["generated"] for o, _ in outs)
+    assert made == [False, True]  # exactly one generated, the other waited and loaded
+    folder = dataset_dir(root, "zero_noise", "train")
+    data = load_dataset(folder).data
+    again = load_dataset(folder).data
+    assert torch.equal(data["action"], again["action"])
+    assert not list(folder.parent.glob(".train.parts-*"))  # no leftovers
+    assert (orig / json.loads((folder / "meta.json").read_text())["demo_fingerprint"]
+            / "train.npz").exists()
+
+
+def test_a_live_holder_times_out_with_a_message_naming_the_lock(tmp_path):
+    folder = dataset_dir(tmp_path / "ds", "zero_noise", "train")
+    holder = _python(HOLD, folder, wait=False)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        from bimanual.config import load_env_config
+        with pytest.raises(DatasetError, match=r"\.train\.lock"):
+            ensure_dataset(load_env_config("zero_noise"), "train", 1, tmp_path / "ds",
+                           tmp_path / "orig", workers=1, progress=False, lock_timeout_s=0.5)
+        assert not folder.exists()  # nothing half-made
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_a_killed_holder_never_blocks(tmp_path):
+    folder = dataset_dir(tmp_path / "ds", "zero_noise", "train")
+    holder = _python(HOLD, folder, wait=False)
+    assert holder.stdout.readline().strip() == "held"
+    holder.send_signal(signal.SIGKILL)
+    holder.wait()
+    assert (folder.parent / ".train.lock").exists()  # the file stays; the OS lock is gone
+    t0 = time.perf_counter()
+    with generation_lock(folder, 2):
+        pass
+    assert time.perf_counter() - t0 < 1.0
+
+
+def test_a_generation_killed_midway_leaves_no_dataset(tmp_path):
+    root, orig = tmp_path / "ds", tmp_path / "orig"
+    code = ENSURE.replace('"train", 1,', '"train", 3,')
+    proc = _python(code, root, orig, 300, wait=False)
+    parts = dataset_dir(root, "zero_noise", "train").parent
+    deadline = time.time() + 120
+    while not list(parts.glob(".train.parts-*/episode_*.npz")) and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    folder = dataset_dir(root, "zero_noise", "train")
+    assert not (folder / "meta.json").exists()
+    with pytest.raises(DatasetError, match="no dataset"):
+        load_dataset(folder)
