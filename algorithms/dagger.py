@@ -47,7 +47,8 @@ class DAgger(GaussianImitator):
         return self.cfg.beta0 * self.cfg.beta_decay ** round_index
 
     def collect(self, round_index: int):
-        """One round of beta-mixed rollouts; returns (observations, expert labels)."""
+        """One round of beta-mixed rollouts: a flat TensorDict of the visited `observation`s,
+        the executed (mixed) `action`s and the expert's label `expert_action` for each state."""
         cfg = self.cfg
         if self._env is None:
             self._env = self.ctx.make_train_env(cfg.rollouts_per_round)
@@ -60,7 +61,7 @@ class DAgger(GaussianImitator):
                               reset_at_each_iter=True, auto_register_policy_transforms=False)
         batch = next(iter(collector)).reshape(-1)
         collector.shutdown()
-        return batch["observation"].float(), batch["expert_action"].float()
+        return batch.select("observation", "action", "expert_action")
 
     def fit(self) -> float:
         """`epochs` shuffled passes over the aggregate, capped at `max_updates_per_round`
@@ -84,10 +85,11 @@ class DAgger(GaussianImitator):
 
     def train_until(self, step: int) -> None:
         while self.step < step:
-            obs, labels = self.collect(self.step)
+            batch = self.collect(self.step)
             self.ctx.progress(self.step + 0.5)
-            self.agg_obs = torch.cat([self.agg_obs, obs])
-            self.agg_act = torch.cat([self.agg_act, labels])
+            # the expert's label of every visited state, never the executed mixed action
+            self.agg_obs = torch.cat([self.agg_obs, batch["observation"].float()])
+            self.agg_act = torch.cat([self.agg_act, batch["expert_action"].float()])
             nll = self.fit()
             self.step += 1
             self.ctx.log({"train/nll": nll, "train/beta": self.beta(self.step - 1),

@@ -63,8 +63,7 @@ def test_dagger_aggregate_grows_with_expert_labels(demos, cfg):
     ctx = Context(dataset=_Data(torch.randn(100, 36)), env_cfg=cfg, make_train_env=make_train_env,
                   seed=0, log=lambda m, s: None)
     algo = DAgger(acfg, ctx)
-    obs, labels = algo.collect(0)
-    assert len(obs) == 80  # 2 rollouts x 40 steps
+    assert len(algo.collect(0)) == 80  # 2 rollouts x 40 steps
     algo.train_until(1)
     n1 = len(algo.agg_obs)
     algo.train_until(2)
@@ -102,3 +101,28 @@ def test_beta_one_executes_the_expert_labels(demos, cfg):
     batch = next(iter(Collector(env, module, frames_per_batch=30, total_frames=30,
                                      auto_register_policy_transforms=False)))
     assert torch.allclose(batch["action"], batch["expert_action"], atol=1e-6)
+
+
+def test_dagger_with_beta_below_one_stores_the_expert_label(demos, cfg):
+    from omegaconf import OmegaConf
+
+    from algorithms.dagger import DAgger
+
+    acfg = OmegaConf.create(dict(rounds=1, rollouts_per_round=2, epochs=1, max_updates_per_round=None,
+                                 batch_size=32, lr=5e-5, hidden=[16], activation="tanh",
+                                 obsnorm="none", beta0=0.5, beta_decay=0.95, l1=0.0, l2=0.0,
+                                 deterministic_eval=False))
+    ctx = Context(dataset=_Data(torch.randn(10, 36)), env_cfg=cfg,
+                  make_train_env=lambda n: make_env(cfg, num_envs=n, horizon=30, demos=demos,
+                                                    expert_labels=True),
+                  seed=0, log=lambda m, s: None)
+    algo = DAgger(acfg, ctx)
+    seen = []
+    collect = algo.collect
+    algo.collect = lambda r: seen.append(collect(r)) or seen[-1]
+    algo.train_until(1)
+    batch = seen[0]
+    assert torch.equal(algo.agg_obs, batch["observation"])
+    assert torch.equal(algo.agg_act, batch["expert_action"])
+    # the executed actions were the mixture, measurably different from the labels
+    assert (batch["action"] - batch["expert_action"]).abs().mean() > 0.05
