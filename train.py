@@ -51,34 +51,14 @@ class ConfigError(ValueError):
     """A setting that cannot work; raised before any training."""
 
 
-POSITIVE = ("lr", "batch_size", "iterations", "epochs", "rounds", "rollouts_per_round")
+DEVICES = "auto | cpu | cuda | cuda:N"
+PRECISIONS = ("32", "bf16")
 
 
-def check_config(cfg: DictConfig) -> None:
-    """Impossible settings fail here, naming the key and the fix."""
-    algo = cfg.algo
-    for key in POSITIVE:
-        if key in algo and not algo[key] > 0:
-            raise ConfigError(f"algo.{key}={algo[key]} is impossible: it must be > 0 "
-                              f"(e.g. algo.{key}={OmegaConf.to_container(algo)[key] or 1} -> a positive value)")
-    widths = algo.get("hidden", [])
-    widths = [widths] if isinstance(widths, int) else list(widths)
-    if any(h <= 0 for h in widths):
-        raise ConfigError(f"algo.hidden={algo.hidden}: every layer width must be > 0")
-    if "heads" in algo and isinstance(algo.get("hidden"), int) and algo.hidden % algo.heads:
-        raise ConfigError(f"algo.hidden={algo.hidden} is not divisible by algo.heads={algo.heads}")
-    if "obs_horizon" in algo:
-        from algorithms.common.chunking import check_horizons
-        check_horizons(algo.obs_horizon, algo.action_horizon, algo.pred_horizon)
-    if "down_dims" in algo and algo.pred_horizon % 2 ** (len(algo.down_dims) - 1):
-        raise ConfigError(f"algo.pred_horizon={algo.pred_horizon} is not divisible by "
-                          f"2^(len(algo.down_dims)-1)={2 ** (len(algo.down_dims) - 1)}: the U-Net's "
-                          f"down-sampling must divide the horizon")
-    for key in ("l1", "l2"):
-        if key in algo and algo[key] < 0:
-            raise ConfigError(f"algo.{key}={algo[key]} must be >= 0")
-    if "beta_decay" in algo and not 0 < algo.beta_decay <= 1:
-        raise ConfigError(f"algo.beta_decay={algo.beta_decay} must be in (0, 1]")
+def check_config(cfg: DictConfig) -> base.AlgoConfig:
+    """Impossible settings fail here, naming the key and the fix: the algorithm's own keys
+    through its typed config, the shared ones below. Returns the typed algorithm config."""
+    algo = base.typed_config(cfg.algo)
     if cfg.demos < 1:
         raise ConfigError(f"demos={cfg.demos} must be >= 1")
     if cfg.seed < 0:
@@ -90,11 +70,36 @@ def check_config(cfg: DictConfig) -> None:
         raise ConfigError(f"eval.starts={cfg.eval.starts!r} is not a valid choice; valid: "
                           f"{', '.join(EVAL_STARTS)} (train: the training demos' starts, as the "
                           f"paper; val: held-out validation demos)")
+    if str(cfg.precision) not in PRECISIONS:
+        raise ConfigError(f"precision={cfg.precision!r}; valid: {', '.join(PRECISIONS)}")
+    if cfg.threads < 1:
+        raise ConfigError(f"threads={cfg.threads} must be >= 1")
+    resolve_device(str(cfg.device))
+    return algo
+
+
+def resolve_device(name: str) -> torch.device:
+    """`auto` = CUDA when available, else CPU; an unavailable CUDA device is an error."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        dev = torch.device(name)
+    except RuntimeError as err:
+        raise ConfigError(f"device={name!r} is not a device; valid: {DEVICES}") from err
+    if dev.type not in ("cpu", "cuda"):
+        raise ConfigError(f"device={name!r}; valid: {DEVICES}")
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"device={name} but this machine has no CUDA device; use device=cpu "
+                              f"or device=auto")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ConfigError(f"device={name} but only {torch.cuda.device_count()} CUDA device(s)")
+    return dev
 
 
 EVAL_STARTS = ("train", "val")
-# keys that may change between a run and its resume (they do not change its results)
-RESUMABLE_KEYS = ("threads", "logger")
+# keys that may change between a run and its resume (a GPU run may resume on a CPU)
+RESUMABLE_KEYS = ("threads", "logger", "progress", "device")
 
 
 # ------------------------------------------------------------------------------ pieces
@@ -128,7 +133,8 @@ def ensure_split(cfg, env_cfg, split: str, n: int) -> None:
 def start_demos(cfg, env_cfg, dataset, split: str):
     """The original demos of a split whose post-grasp states start episodes: `train` (the
     training demos; training rollouts and, as in the paper, evaluation) or `val` (held out)."""
-    from bimanual.demos import config_fingerprint, load_demos
+    from bimanual.course import load_demos
+    from bimanual.demos import config_fingerprint
 
     if split == "val":
         ensure_split(cfg, env_cfg, "val", int(cfg.data.generate_n_val))
@@ -195,7 +201,7 @@ def run(cfg: DictConfig) -> float:
     from bimanual import make_env
     from bimanual.config import validate_env_config
 
-    check_config(cfg)
+    algo_cfg = check_config(cfg)
     hydra_cfg = HydraConfig.get()
     budget = hydra_cfg.runtime.choices.get("budget")
     run_dir = Path(hydra_cfg.runtime.output_dir)
@@ -205,7 +211,9 @@ def run(cfg: DictConfig) -> float:
     ckpt_path = run_dir / "checkpoint.pt"
     if ckpt_path.exists():
         check_resumable(run_dir, cfg)
-    torch.set_num_threads(int(cfg.threads))
+    device = resolve_device(str(cfg.device))
+    if device.type == "cpu":
+        torch.set_num_threads(int(cfg.threads))
     seed = int(cfg.seed)
     np.random.seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT) % 2**32)
     env_cfg = validate_env_config(cfg.env)
@@ -217,15 +225,20 @@ def run(cfg: DictConfig) -> float:
     name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{seed}"
     logger = Loggers(cfg, run_dir, name)
 
-    def make_train_env(num_envs: int):
+    def make_train_env(num_envs: int, expert_labels: bool = False):
         return make_env(env_cfg, num_envs=num_envs, horizon=int(cfg.eval.train_horizon),
-                        demos=train_demos, expert_labels=True, progress=False)
+                        demos=train_demos, expert_labels=expert_labels, progress=False)
 
+    eval_env = make_env(env_cfg, num_envs=int(cfg.eval.rollouts), horizon=int(cfg.eval.horizon),
+                        demos=eval_demos, progress=False)
     bar = None
-    ctx = base.Context(dataset=dataset, env_cfg=env_cfg, make_train_env=make_train_env,
-                       seed=seed, log=logger, progress=lambda step: bar.train(step))
+    ctx = base.Context(dataset=dataset, obs_dim=eval_env.observation_spec["observation"].shape[-1],
+                       act_dim=eval_env.action_spec.shape[-1], seed=seed, log=logger,
+                       progress=lambda step: bar.train(step), make_env=make_train_env,
+                       device=device, precision=str(cfg.precision))
     torch.manual_seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT))  # network initialisation
-    algo = base.build(cfg.algo.name, cfg.algo, ctx)
+    algo = base.build(algo_cfg, ctx)
+    policy = algo.policy()
     schedule = evaluation_steps(algo.total_steps, int(cfg.eval.num_evals))
     state = checkpoint.load(ckpt_path)
     evaluations, train_wall = [], 0.0
@@ -234,8 +247,6 @@ def run(cfg: DictConfig) -> float:
         checkpoint.set_rng_state(state["rng"])
         evaluations, train_wall = state["evaluations"], state["train_wall_s"]
         log.info("resuming %s at step %d (%d evaluations done)", run_dir, algo.step, len(evaluations))
-    eval_env = make_env(env_cfg, num_envs=int(cfg.eval.rollouts), horizon=int(cfg.eval.horizon),
-                        demos=eval_demos, progress=False)
     bar = RunProgress(algo.total_steps, len(schedule), getattr(algo, "unit", "steps"),
                       step=algo.step, train_wall_s=train_wall,
                       eval_walls=[e["wall_s"] for e in evaluations],
@@ -253,7 +264,7 @@ def run(cfg: DictConfig) -> float:
             bar.end_training(train_wall)
             bar.start_eval(k)
             eval_env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
-            ev = run_evaluation(eval_env, algo, seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
+            ev = run_evaluation(eval_env, policy, seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
                                 keep_samples=bool(cfg.eval.save_best_rollouts), on_step=bar.eval_step)
             bar.end_eval(ev["wall_s"])
             ev["step"] = target
@@ -277,6 +288,7 @@ def run(cfg: DictConfig) -> float:
     results = {
         "algorithm": cfg.algo.name, "env": env_cfg.name, "demos": int(cfg.demos),
         "seed": seed, "budget": budget, "eval_starts": str(cfg.eval.starts),
+        "device": str(device), "precision": str(cfg.precision),
         "evaluations": [describe(e) for e in evaluations],
         "best": describe(best), "train_wall_s": train_wall,
         "rollouts": int(cfg.eval.rollouts), "horizon": int(cfg.eval.horizon),

@@ -11,12 +11,14 @@ chunk are executed, optionally with temporal ensembling.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 from torch import nn
 
-from algorithms.common.base import register
-from algorithms.common.chunked_policy import ChunkedImitator
+from algorithms.common.base import AlgoConfigError, register
+from algorithms.common.chunked_policy import ChunkedConfig, ChunkedImitator
+from algorithms.common.networks import ACTIVATIONS
 
 
 def sinusoid(n: int, dim: int) -> torch.Tensor:
@@ -74,22 +76,55 @@ class ACTModel(nn.Module):
         return self.head(out)
 
 
+@dataclass
+class ACTConfig(ChunkedConfig):
+    name: str = "act"
+    epochs: int = 100
+    batch_size: int = 256
+    lr: float = 1.0e-4
+    weight_decay: float = 1.0e-4
+    hidden: int = 128
+    heads: int = 4
+    ff: int = 512
+    enc_layers: int = 1
+    dec_layers: int = 1
+    latent: int = 8
+    dropout: float = 0.1
+    activation: str = "relu"
+    kl_weight: float = 100.0
+    temporal_ensemble: bool = False
+    ensemble_k: float = 0.01   # temporal-ensembling weights exp(-k i), i = 0 the oldest
+
+    def validate(self) -> None:
+        super().validate()
+        self.need_positive("hidden", "heads", "ff", "enc_layers", "dec_layers", "latent")
+        if self.hidden % self.heads:
+            raise AlgoConfigError(f"algo.hidden={self.hidden} is not divisible by "
+                                  f"algo.heads={self.heads}")
+        self.need_range("dropout", 0.0, 1.0, hi_open=True)
+        self.need_choice("activation", [a for a in ACTIVATIONS if a in ("relu", "gelu")])
+        if self.kl_weight < 0 or self.ensemble_k < 0:
+            raise AlgoConfigError("algo.kl_weight and algo.ensemble_k must be >= 0")
+
+
 @register
 class ACT(ChunkedImitator):
     name = "act"
+    Config = ACTConfig
 
-    def __init__(self, cfg, ctx):
+    def __init__(self, cfg: ACTConfig, ctx):
+        self.temporal_ensemble, self.ensemble_k = cfg.temporal_ensemble, cfg.ensemble_k
         super().__init__(cfg, ctx)
-        self.model = ACTModel(36, 18, cfg.obs_horizon, cfg.pred_horizon, cfg.hidden, cfg.heads,
-                              cfg.ff, cfg.enc_layers, cfg.dec_layers, cfg.latent, cfg.dropout,
-                              cfg.activation)
+        self.model = ACTModel(ctx.obs_dim, ctx.act_dim, cfg.obs_horizon, cfg.pred_horizon,
+                              cfg.hidden, cfg.heads, cfg.ff, cfg.enc_layers, cfg.dec_layers,
+                              cfg.latent, cfg.dropout, cfg.activation).to(self.device)
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr,
                                      weight_decay=cfg.weight_decay)
 
     def loss(self, obs_w, chunk):
         obs_flat = obs_w.flatten(1)
         mu, logvar = self.model.encode(obs_flat, chunk)
-        z = mu + torch.randn(mu.shape, generator=self.gen) * (0.5 * logvar).exp()
+        z = mu + self.randn(mu.shape, self.gen) * (0.5 * logvar).exp()
         pred = self.model.decode(obs_flat, z)
         l1 = (pred - chunk).abs().mean()
         kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
@@ -97,5 +132,5 @@ class ACT(ChunkedImitator):
 
     def predict(self, obs_w):
         obs_flat = obs_w.flatten(1)
-        z = torch.zeros(obs_flat.shape[0], self.model.latent)
+        z = torch.zeros(obs_flat.shape[0], self.model.latent, device=obs_flat.device)
         return self.model.decode(obs_flat, z)

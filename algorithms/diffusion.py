@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass, field
 
 import torch
 from torch import nn
 
-from algorithms.common.base import register
-from algorithms.common.chunked_policy import ChunkedImitator
+from algorithms.common.base import AlgoConfigError, register
+from algorithms.common.chunked_policy import ChunkedConfig, ChunkedImitator
 
 
 class StepEmbedding(nn.Module):
@@ -27,7 +28,7 @@ class StepEmbedding(nn.Module):
 
     def forward(self, t: torch.Tensor) -> torch.Tensor:
         half = self.dim // 2
-        freq = torch.exp(-math.log(10000.0) * torch.arange(half) / (half - 1))
+        freq = torch.exp(-math.log(10000.0) * torch.arange(half, device=t.device) / (half - 1))
         arg = t.float().unsqueeze(1) * freq.unsqueeze(0)
         return self.mlp(torch.cat([arg.sin(), arg.cos()], dim=-1))
 
@@ -57,11 +58,8 @@ class ConditionalUNet1D(nn.Module):
     def __init__(self, act_dim: int, cond_dim: int, down_dims: list[int], kernel: int, groups: int,
                  step_dim: int, horizon: int):
         super().__init__()
-        factor = 2 ** (len(down_dims) - 1)
-        if horizon % factor:
-            raise ValueError(f"algo.pred_horizon={horizon} is not divisible by 2^(len(down_dims)-1)"
-                             f"={factor}: the U-Net's down-sampling must divide the horizon "
-                             f"(change algo.down_dims or algo.pred_horizon)")
+        if horizon % 2 ** (len(down_dims) - 1):
+            raise ValueError(f"horizon {horizon} is not divisible by 2^(len(down_dims)-1)")
         self.step = StepEmbedding(step_dim)
         c = step_dim + cond_dim
         dims = [act_dim] + list(down_dims)
@@ -99,23 +97,60 @@ class ConditionalUNet1D(nn.Module):
         return self.final(h).transpose(1, 2)
 
 
+@dataclass
+class DiffusionConfig(ChunkedConfig):
+    name: str = "diffusion"
+    epochs: int = 50
+    batch_size: int = 512
+    lr: float = 1.0e-4
+    weight_decay: float = 1.0e-6
+    warmup_steps: int = 500
+    down_dims: list[int] = field(default_factory=lambda: [256, 512, 1024])
+    kernel: int = 5
+    groups: int = 8
+    step_dim: int = 256
+    diffusion_steps: int = 100
+    beta_schedule: str = "squaredcos_cap_v2"
+    inference: str = "ddpm"       # ddpm (all diffusion_steps) | ddim (inference_steps)
+    inference_steps: int = 10
+    ema_decay: float = 0.9999
+
+    def validate(self) -> None:
+        super().validate()
+        self.need_positive("down_dims", "kernel", "groups", "step_dim", "diffusion_steps")
+        factor = 2 ** (len(self.down_dims) - 1)
+        if self.pred_horizon % factor:
+            raise AlgoConfigError(
+                f"algo.pred_horizon={self.pred_horizon} is not divisible by 2^(len(algo.down_dims)-1)"
+                f"={factor}: the U-Net's down-sampling must divide the horizon (change "
+                f"algo.down_dims or algo.pred_horizon)")
+        if any(d % self.groups for d in self.down_dims):
+            raise AlgoConfigError(f"algo.down_dims={self.down_dims}: every width must be divisible "
+                                  f"by algo.groups={self.groups} (GroupNorm)")
+        self.need_choice("inference", ("ddpm", "ddim"))
+        self.need_choice("beta_schedule", ("squaredcos_cap_v2", "linear", "scaled_linear"))
+        if not 1 <= self.inference_steps <= self.diffusion_steps:
+            raise AlgoConfigError(f"algo.inference_steps={self.inference_steps} must be in "
+                                  f"[1, algo.diffusion_steps={self.diffusion_steps}]")
+        self.need_range("ema_decay", 0.0, 1.0)
+        if self.warmup_steps < 0:
+            raise AlgoConfigError(f"algo.warmup_steps={self.warmup_steps} must be >= 0")
+
+
 @register
 class DiffusionPolicy(ChunkedImitator):
     name = "diffusion"
+    Config = DiffusionConfig
 
-    def __init__(self, cfg, ctx):
+    def __init__(self, cfg: DiffusionConfig, ctx):
         super().__init__(cfg, ctx)
         from diffusers import DDIMScheduler, DDPMScheduler
         from diffusers.optimization import get_cosine_schedule_with_warmup
         from diffusers.training_utils import EMAModel
 
-        if cfg.inference not in ("ddpm", "ddim"):
-            raise ValueError(f"algo.inference={cfg.inference!r}; valid: ddpm, ddim")
-        if not 1 <= cfg.inference_steps <= cfg.diffusion_steps:
-            raise ValueError(f"algo.inference_steps={cfg.inference_steps} must be in "
-                             f"[1, algo.diffusion_steps={cfg.diffusion_steps}]")
-        self.model = ConditionalUNet1D(18, 36 * cfg.obs_horizon, list(cfg.down_dims), cfg.kernel,
-                                       cfg.groups, cfg.step_dim, cfg.pred_horizon)
+        self.model = ConditionalUNet1D(ctx.act_dim, ctx.obs_dim * cfg.obs_horizon, list(cfg.down_dims),
+                                       cfg.kernel, cfg.groups, cfg.step_dim,
+                                       cfg.pred_horizon).to(self.device)
         sched = dict(num_train_timesteps=cfg.diffusion_steps, beta_schedule=cfg.beta_schedule,
                      clip_sample=True, prediction_type="epsilon")
         self.noise_sched = DDPMScheduler(**sched)
@@ -129,8 +164,8 @@ class DiffusionPolicy(ChunkedImitator):
 
     def loss(self, obs_w, chunk):
         b = chunk.shape[0]
-        noise = torch.randn(chunk.shape, generator=self.gen)
-        t = torch.randint(0, self.cfg.diffusion_steps, (b,), generator=self.gen)
+        noise = self.randn(chunk.shape, self.gen)
+        t = torch.randint(0, self.cfg.diffusion_steps, (b,), generator=self.gen).to(self.device)
         noisy = self.noise_sched.add_noise(chunk, noise, t)
         return nn.functional.mse_loss(self.model(noisy, t, obs_w.flatten(1)), noise)
 
@@ -142,18 +177,18 @@ class DiffusionPolicy(ChunkedImitator):
         """Copy the EMA weights into the separate evaluation network (training weights untouched)."""
         self.ema.copy_to(self.ema_model.parameters())
 
-    def reset_policy(self, n: int, seed: int = 0) -> None:
-        super().reset_policy(n, seed)
-        self.sync_ema()  # once per evaluation: every chunk of it uses the current EMA
+    def reset_episodes(self, n: int, seed: int = 0) -> None:
+        super().reset_episodes(n, seed)
+        self.sync_ema()  # once per set of episodes: every chunk of it uses the current EMA
 
     def predict(self, obs_w):
         cond = obs_w.flatten(1)
-        x = torch.randn((cond.shape[0], self.cfg.pred_horizon, 18), generator=self.eval_gen)
+        x = self.randn((cond.shape[0], self.cfg.pred_horizon, self.ctx.act_dim), self.sample_gen)
         steps = self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
         self.infer_sched.set_timesteps(steps)
         for t in self.infer_sched.timesteps:
-            eps = self.ema_model(x, t.expand(cond.shape[0]), cond)
-            x = self.infer_sched.step(eps, t, x, generator=self.eval_gen).prev_sample
+            eps = self.ema_model(x, t.to(self.device).expand(cond.shape[0]), cond)
+            x = self.infer_sched.step(eps, t, x, generator=self.sample_gen).prev_sample
         return x
 
     def state_dict(self) -> dict:
@@ -162,4 +197,5 @@ class DiffusionPolicy(ChunkedImitator):
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
         self.ema.load_state_dict(state["ema"])
+        self.ema.to(self.device)
         self.lr_sched.load_state_dict(state["lr_sched"])

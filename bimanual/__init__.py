@@ -30,7 +30,8 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
     overrides: Hydra-style `key=value` strings on the env config, e.g. ["controller.kp=25"].
     expert_labels: add `expert_action` (the two-stage expert's noisy action) to every output.
     """
-    from bimanual.demos import OriginalDemo, default_start_demos, load_demos
+    from bimanual.course import OriginalDemo, load_demos
+    from bimanual.demos import default_start_demos
     from bimanual.env import BimanualEnv
 
     if isinstance(noise, EnvConfig):

@@ -54,7 +54,8 @@ class _Recorded:
             e.reset()
             for _ in range(warmup):
                 t.step(e.act())
-        self.snap = [(t.sim.get_state(), t.t, t.ewma.copy(), t.phase_inserting) for t in self.tasks]
+        self.snap = [(t.sim.get_state(), t.t, t.ewma.copy(), e.inserting)
+                     for t, e in zip(self.tasks, self.experts)]
         acts, self.ctrls = [], []
         for _ in range(steps):
             row, crow = [], []
@@ -72,9 +73,9 @@ class _Recorded:
                                    env.batch_size) for a in acts]
 
     def restore(self):
-        for t, (state, step, ewma, phase) in zip(self.tasks, self.snap):
+        for t, e, (state, step, ewma, phase) in zip(self.tasks, self.experts, self.snap):
             t.sim.set_state(state)
-            t.t, t.ewma, t.phase_inserting = step, ewma.copy(), phase
+            t.t, t.ewma, e.inserting = step, ewma.copy(), phase
             t.success = t.unstable = False
         self.env._flags[:] = False
 

@@ -1,125 +1,52 @@
-"""Original demonstrations: what one scripted pick-up-and-transfer leaves behind.
+"""Generating demonstrations: original demos, expert datasets, and the CLI that builds them.
 
-An original demo is the flange-pose course (T x 14 at the control period: left pos, left quat
-wxyz, right pos, right quat), the adapter's start pose, the lift height, and the simulator
-state right after the grasp and lift. Episodes start by restoring that state (milliseconds)
-instead of replaying the pick-up. `.npz` files of this layout can be imported (courses
-recorded elsewhere); see `save_demos` / `load_demos`.
+The pipeline, one floor above the task and the experts:
+1. an original demo per seed (`generate_demos`): the waypoint expert's pick-up and transfer,
+   recorded as a `bimanual.course.OriginalDemo` (course, start pose, post-grasp state);
+2. an expert episode per original demo (`build_dataset`): the two-stage expert from the demo's
+   post-grasp state under one noise level, its noise stream from `episode_seed`;
+3. the successful episodes stored as one dataset folder (`bimanual.dataset`), the split's original
+   demos merged beside it (the start states for environments and DAgger).
+
+Train and validation never share a demo seed (`demo_seed`). Generation is resumable (finished parts
+stay on disk) and safe under concurrent jobs (a generation lock per dataset folder). The record
+type and its `.npz` I/O live in `bimanual.course`; `OriginalDemo`, `load_demos` and `save_demos`
+are re-exported here for callers of the pipeline.
+
+    python -m bimanual.demos env=high_noise n=200 [n_val=50 workers=2 seed=0 import_path=...]
 """
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
+import multiprocessing as mp
 import os
-import tempfile
+import shutil
+import sys
+import time
+import zlib
 from pathlib import Path
 
 import numpy as np
 
-COURSE_FIELDS = ("left_pos(3)", "left_quat_wxyz(4)", "right_pos(3)", "right_quat_wxyz(4)")
+from bimanual import seeding
+from bimanual.config import CONF_DIR, env_levels, validate_env_config
+from bimanual.course import OriginalDemo, load_demos, save_demos  # also re-exported
+from bimanual.dataset import DatasetError, code_version, dataset_dir, generation_lock, write_dataset
+from bimanual.expert import PathInsertionExpert, PickupFailed, WaypointExpert, expert_episode
+from bimanual.sim import Simulation
+from bimanual.task import QuadInsert
 
-
-@dataclasses.dataclass
-class OriginalDemo:
-    seed: int
-    course: np.ndarray  # (T, 14)
-    start_pos: np.ndarray  # (3,) adapter position before the pick-up
-    start_quat: np.ndarray  # (4,) wxyz
-    lift_height: float
-    grasp_state: np.ndarray | None = None  # mjSTATE_INTEGRATION right after grasp and lift
-
-    def __post_init__(self):
-        self.course = np.asarray(self.course, dtype=float)
-        if self.course.ndim != 2 or self.course.shape[1] != 14 or len(self.course) < 3:
-            raise ValueError(
-                f"an original demo's course must be (T >= 3, 14) [{', '.join(COURSE_FIELDS)}]; "
-                f"got shape {self.course.shape}")
-        if not np.isfinite(self.course).all():
-            raise ValueError("an original demo's course contains NaN or inf")
-
-    @property
-    def goal_pos(self) -> np.ndarray:
-        """(2, 3) final hover positions (sample N-2 as in the reference), left first."""
-        row = self.course[-2]
-        return np.stack([row[0:3], row[7:10]])
-
-    @property
-    def goal_quat(self) -> np.ndarray:
-        row = self.course[-2]
-        return np.stack([row[3:7], row[10:14]])
-
-    def reference(self, t: int):
-        """(pos (2, 3), quat (2, 4)) of the time-indexed reference at step t (clipped)."""
-        row = self.course[min(max(t, 0), len(self.course) - 1)]
-        return np.stack([row[0:3], row[7:10]]), np.stack([row[3:7], row[10:14]])
-
-
-def save_demos(demos: list[OriginalDemo], path: str | os.PathLike) -> None:
-    """Write demos to one `.npz` atomically (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    lengths = np.array([len(d.course) for d in demos])
-    arrays = dict(
-        format_version=np.array(1),
-        seeds=np.array([d.seed for d in demos]),
-        lengths=lengths,
-        courses=np.concatenate([d.course for d in demos]),
-        start_pos=np.stack([d.start_pos for d in demos]),
-        start_quat=np.stack([d.start_quat for d in demos]),
-        lift_height=np.array([d.lift_height for d in demos]),
-    )
-    if all(d.grasp_state is not None for d in demos):
-        arrays["grasp_states"] = np.stack([d.grasp_state for d in demos])
-    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
-
-def load_demos(path: str | os.PathLike) -> list[OriginalDemo]:
-    """Read demos from `.npz`. Required: `courses` (sum T, 14), `lengths`, `start_pos`,
-    `start_quat`, `lift_height`; optional: `seeds`, `grasp_states`."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no original demos at {path}: generate them with "
-                                f"`python -m bimanual.demos` or give the right path")
-    try:
-        f = np.load(path, allow_pickle=False)
-        f.files  # noqa: B018  (forces the zip directory to be read)
-    except (OSError, EOFError, ValueError) as err:
-        raise ValueError(f"{path} is not a readable original-demo file ({err}); "
-                         f"delete it and generate it again") from err
-    try:
-        required = ("courses", "lengths", "start_pos", "start_quat", "lift_height")
-        missing = [k for k in required if k not in f]
-        if missing:
-            raise ValueError(f"{path} lacks the arrays {missing}; an original-demo file needs "
-                             f"{list(required)}")
-        lengths = f["lengths"].astype(int)
-        courses = f["courses"]
-        if lengths.sum() != len(courses):
-            raise ValueError(f"{path}: lengths sum to {lengths.sum()} but courses has "
-                             f"{len(courses)} rows")
-        seeds = f["seeds"] if "seeds" in f else np.arange(len(lengths))
-        states = f["grasp_states"] if "grasp_states" in f else None
-        splits = np.split(courses, np.cumsum(lengths)[:-1])
-        return [OriginalDemo(int(seeds[i]), splits[i], f["start_pos"][i], f["start_quat"][i],
-                             float(f["lift_height"][i]), None if states is None else states[i])
-                for i in range(len(lengths))]
-    except (OSError, EOFError, KeyError) as err:  # zip damage surfaces as these
-        raise ValueError(f"{path} is not a readable original-demo file ({err}); "
-                         f"delete it and generate it again") from err
+__all__ = ["OriginalDemo", "load_demos", "save_demos", "config_fingerprint", "generate_demos",
+           "default_start_demos", "demo_seed", "episode_seed", "ensure_dataset", "build_dataset",
+           "main"]
 
 
 def config_fingerprint(cfg, with_noise: bool = False) -> str:
     """Hash of everything that shapes a demo (scene, controller, task, grip) and, for expert
     datasets, also the expert and the noise: a cache key, and the identity that datasets are
     checked against."""
-    import hashlib
-    import json
     asdict = dataclasses.asdict
     payload = {k: asdict(getattr(cfg, k)) for k in ("scene", "controller", "task")}
     payload["grip"] = [cfg.noise.strong_grip, cfg.noise.strong_grip_factor]
@@ -133,9 +60,6 @@ def generate_demos(cfg, seeds, progress: bool = True) -> list[OriginalDemo]:
     """Run the scripted pick-up and transfer once per seed (one simulation, sequential)."""
     from tqdm import tqdm
 
-    from bimanual.expert import WaypointExpert
-    from bimanual.sim import Simulation
-
     expert = WaypointExpert(Simulation(cfg.scene), cfg)
     return [expert.original_demo(int(s))
             for s in tqdm(list(seeds), desc="original demos", disable=not progress, leave=False)]
@@ -145,11 +69,8 @@ def default_start_demos(cfg, progress: bool = True, lock_timeout_s: float = 3600
                         ) -> list[OriginalDemo]:
     """A small cached pool of original demos, for environments made without a demo set.
     Concurrent first uses build it once (under a lock); the others wait and load it."""
-    from bimanual.dataset import generation_lock
-
     root = Path(cfg.cache_dir)
     if not root.is_absolute():
-        from bimanual.config import CONF_DIR
         root = CONF_DIR.parent / root
     path = root / f"starts_{config_fingerprint(cfg)}_{cfg.num_start_states}.npz"
     with generation_lock(path, lock_timeout_s):
@@ -174,10 +95,6 @@ def demo_seed(base_seed: int, split: str, index: int) -> int:
 
 def episode_seed(base_seed: int, split: str, index: int, env_name: str) -> np.random.SeedSequence:
     """The noise stream of expert episode `index` of a split at one noise level."""
-    import zlib
-
-    from bimanual import seeding
-
     return seeding.stream(base_seed, seeding.Purpose.DATASET, SPLIT_SEED_OFFSET[split] + index,
                           zlib.crc32(env_name.encode()))
 
@@ -189,10 +106,6 @@ def _worker_init(cfg) -> None:
     """Per process: one simulation, the waypoint expert, the task and the two-stage expert."""
     import torch
 
-    from bimanual.expert import PathInsertionExpert, WaypointExpert
-    from bimanual.sim import Simulation
-    from bimanual.task import QuadInsert
-
     torch.set_num_threads(1)
     sim = Simulation(cfg.scene)
     task = QuadInsert(sim, cfg, np.random.default_rng(0))
@@ -202,8 +115,6 @@ def _worker_init(cfg) -> None:
 
 def _work(job: dict) -> dict:
     """One episode: its original demo (cached, imported or generated), then the expert."""
-    from bimanual.expert import PickupFailed, expert_episode
-
     cfg, task = _WORKER["cfg"], _WORKER["task"]
     demo_path = Path(job["demo_path"])
     try:
@@ -235,8 +146,6 @@ def ensure_dataset(cfg, split: str, n: int, root="data/datasets", originals="dat
 
     Safe under concurrent jobs: the first takes the generation lock and builds, the others
     wait on it and then find the finished folder. Returns True when this call generated."""
-    from bimanual.dataset import dataset_dir, generation_lock
-
     out = dataset_dir(root, cfg.name, split)
     if (out / "meta.json").exists():
         return False
@@ -256,20 +165,13 @@ def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data
     again continues where it stopped. Failed episodes are replaced by the next seeds (the set
     stays a pure function of `seed`). Returns the summary (also saved beside the dataset).
     Holds the generation lock of the dataset folder while it works."""
-    from bimanual.dataset import dataset_dir, generation_lock
-
     with generation_lock(dataset_dir(root, cfg.name, split), lock_timeout_s):
         return _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress)
 
 
 def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress) -> dict:
-    import json
-    import multiprocessing as mp
-    import time
-
     from tqdm import tqdm
 
-    from bimanual.dataset import DatasetError, code_version, dataset_dir, write_dataset
 
     if n <= 0:
         raise ValueError(f"n must be >= 1 (episodes to generate), got {n}")
@@ -354,20 +256,13 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
     merged = [load_demos(demo_dir / f"demo_{i:05d}.npz")[0] for i in good]
     save_demos(merged, Path(originals) / tag / f"{split}.npz")
     write_dataset(out, episodes, meta, extra_files={"summary.json": json.dumps(summary, indent=1)})
-    import shutil
     shutil.rmtree(parts, ignore_errors=True)
     return summary
 
 
 def main(argv=None) -> None:
     """`python -m bimanual.demos env=high_noise n=200 [n_val=50 workers=2 seed=0 ...]`."""
-    import json
-    import sys
-
     from hydra import compose, initialize_config_dir
-
-    from bimanual.config import CONF_DIR, env_levels, validate_env_config
-    from bimanual.dataset import DatasetError
 
     args = list(sys.argv[1:] if argv is None else argv)
     env_arg = next((a.split("=", 1)[1] for a in args if a.startswith("env=")), "zero_noise")

@@ -7,7 +7,8 @@ batch, not once per simulation.
 
 Keys: `observation` (36, float32), `action` (18), `reward`, `done`/`terminated`/`truncated`,
 `success` (the insertion test), `unstable` (the physics diverged: the episode ends and the next
-reset restores a clean state).
+reset restores a clean state). The flags are the task's own `QuadInsert.status(horizon)`
+(terminated = success or unstable, truncated = horizon reached first); done = either.
 
 Divergence is never a way out: the step on which a simulation becomes unstable is charged the
 worst per-step reward (`QuadInsert.worst_step_reward`, -2 with the paper's reward) for itself
@@ -27,7 +28,7 @@ from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from bimanual.config import EnvConfig
-from bimanual.demos import OriginalDemo
+from bimanual.course import OriginalDemo
 from bimanual.sim import Simulation
 from bimanual.task import ACT_DIM, OBS_DIM, QuadInsert
 
@@ -69,7 +70,8 @@ class BimanualEnv(EnvBase):
             self._labels = np.zeros((self.n, ACT_DIM))
         self._obs = np.zeros((self.n, OBS_DIM))
         self._rew = np.zeros((self.n, 1))
-        self._flags = np.zeros((self.n, 4), dtype=bool)  # terminated, truncated, success, unstable
+        # one task.Status per row: terminated, truncated, success, unstable
+        self._flags = np.zeros((self.n, 4), dtype=bool)
         self._make_specs()
         self._set_seed(seed)
 
@@ -143,14 +145,13 @@ class BimanualEnv(EnvBase):
                 self._rew[i] = 0.0  # finished and not reset yet: hold still, stay done
                 continue
             task.step(actions[i])
-            if task.unstable:  # keep the last finite observation; charge the rest of the episode
+            status = task.status(self.horizon)
+            self._flags[i] = status
+            if status.unstable:  # keep the last finite observation; charge the rest of the episode
                 self._rew[i] = task.worst_step_reward * (self.horizon - task.t + 1)
-                self._flags[i] = (True, False, False, True)
                 continue
             self._obs[i] = task.observe()
             self._rew[i] = task.reward()
-            self._flags[i] = (task.success, task.t >= self.horizon and not task.success,
-                              task.success, False)
             if self.expert_labels:
                 self._labels[i] = self.experts[i].act()
         return self._pack(reward=True)

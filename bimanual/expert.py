@@ -5,6 +5,13 @@ frame: it picks the holed adapter up (open, approach, squeeze, lift) and carries
 hover pose above the pins, recording the flange course of the transfer. That produces the
 original demonstrations. All timeouts are in simulated time, so the result is a pure function
 of the seed.
+
+`PathInsertionExpert` (paper Alg. 1, ref §3.2) acts in the task: PID path following on the
+demo's time-indexed course, then PID insertion on the pin-hole offsets. Its phase is its own
+state, advanced from the state each control step reaches: it switches to insertion, for good,
+once the task has succeeded or, after `success.min_time`, when both flanges are at the hover pose
+(the demo's goal: |p - p_goal| < hover_pos_tol and |vec(q q_goal^-1)| < hover_rot_tol).
+`expert_episode` runs it from a demo's post-grasp state; its records are what datasets store.
 """
 from __future__ import annotations
 
@@ -17,10 +24,11 @@ import numpy as np
 from bimanual import seeding
 from bimanual.config import EnvConfig
 from bimanual.controller import OperationalSpaceController
-from bimanual.demos import OriginalDemo
-from bimanual.rotations import quat_mul, quat_rotate, yaw_quat
+from bimanual.course import OriginalDemo
+from bimanual.rotations import encode_6d, quat_mul, quat_rotate, yaw_quat
 from bimanual.scene import ARMS
 from bimanual.sim import Simulation
+from bimanual.task import ACT_DIM, OBS_DIM, QuadInsert
 
 # the flange frame that points the gripper down: Rz(yaw) * Ry(-90 deg) (ref §3.1)
 _DOWN = np.array([math.cos(-math.pi / 4), 0.0, math.sin(-math.pi / 4), 0.0])
@@ -207,25 +215,63 @@ class _PID:
 
 
 class PathInsertionExpert:
-    """Paper Alg. 1: PID path following on the time-indexed course, then, once the task's
-    phase flag is set (both flanges at the hover pose, t > 0.5 s), PID on the pin-hole
-    offsets with the object-to-object rotation. Reads true state; returns the 18-D action
-    *with* the env's action noise (what datasets record and DAgger labels)."""
+    """Paper Alg. 1: PID path following on the time-indexed course, then, once `inserting`
+    (both flanges at the hover pose after min_time, or the task already succeeded), PID on the
+    pin-hole offsets with the object-to-object rotation. Reads true state; returns the 18-D
+    action *with* the env's action noise (what datasets record and DAgger labels).
 
-    def __init__(self, task):
-        self.task = task  # a bimanual.task.QuadInsert
+    Contract: `reset()` with every task reset, then `act()` once per control step, after the
+    step and before the next (its phase advances there, from the state the step reached)."""
+
+    def __init__(self, task: QuadInsert):
+        self.task = task
         e = task.cfg.expert
         self.path_pid = _PID(e.path.p, e.path.i, e.path.d, e.path.integral_clamp)
         self.insert_pid = _PID(e.insert.p, e.insert.i, e.insert.d, e.insert.integral_clamp)
         self.pre_gain = np.asarray(e.insert_pre_gain, dtype=float)
         self.rot_integral = np.zeros(3)
+        self.inserting = False  # the phase: path following until True, insertion after
         self._q = np.zeros(4)
         self._n = np.zeros(4)
+        self._hq = np.zeros(4)
+        self._hn = np.zeros(4)
 
     def reset(self) -> None:
         self.path_pid.reset()
         self.insert_pid.reset()
         self.rot_integral[:] = 0.0
+        self.inserting = False
+
+    def update_phase(self) -> None:
+        """Switch to insertion (for good) from the state the last control step reached."""
+        task = self.task
+        if task.t == 0:  # an episode's start state: no step taken yet, path following
+            self.inserting = False
+            return
+        if self.inserting:
+            return
+        if task.success:
+            self.inserting = True
+            return
+        s = task.cfg.task.success
+        if task.t * task.sim.control_dt <= s.min_time:
+            return
+        self.inserting = self._at_hover(s.hover_pos_tol, s.hover_rot_tol)
+
+    def _at_hover(self, pos_tol: float, rot_tol: float) -> bool:
+        """Both flanges at the demo's goal pose: position within pos_tol, and the vector part of
+        q q_goal^-1 shorter than rot_tol."""
+        task = self.task
+        d = task.sim.data
+        gp, gq = task.demo.goal_pos, task.demo.goal_quat
+        for i, b in enumerate(task.sim.flange_bodies):
+            if np.linalg.norm(d.xpos[b] - gp[i]) >= pos_tol:
+                return False
+            mujoco.mju_negQuat(self._hn, gq[i])
+            mujoco.mju_mulQuat(self._hq, d.xquat[b], self._hn)
+            if np.linalg.norm(self._hq[1:]) >= rot_tol:
+                return False
+        return True
 
     def clean_action(self):
         """(delta quats (2, 4), velocities (2, 3)) before action noise."""
@@ -233,7 +279,7 @@ class PathInsertionExpert:
         d = task.sim.data
         fb = task.sim.flange_bodies
         dq = np.empty((2, 4))
-        if not task.phase_inserting:
+        if not self.inserting:
             course = task.demo.course
             k = min(task.t + 1, len(course) - 2)
             ref_p, ref_q = task.demo.reference(k)
@@ -263,44 +309,48 @@ class PathInsertionExpert:
         return dq, vel
 
     def act(self) -> np.ndarray:
-        from bimanual.task import encode_rotation
-
+        """The 18-D action for the task's current state (advances the phase first)."""
+        self.update_phase()
         dq, vel = self.clean_action()
         dq, vel = self.task.noise.action(dq, vel)
-        a = np.empty(18)
+        a = np.empty(ACT_DIM)
         for i in range(2):
-            encode_rotation(dq[i], a[9 * i:9 * i + 6])
+            encode_6d(dq[i], a[9 * i:9 * i + 6])
             a[9 * i + 6:9 * i + 9] = vel[i]
         return a
 
 
-def expert_episode(task, expert: PathInsertionExpert, demo: OriginalDemo, horizon: int) -> dict:
+def expert_episode(task: QuadInsert, expert: PathInsertionExpert, demo: OriginalDemo,
+                   horizon: int) -> dict:
     """Run the two-stage expert from a demo's start state; (o_t, a_t, r_t, o_t+1) aligned.
 
-    Returns the episode's arrays plus `success`, `return`, `length` and `unstable`."""
+    The episode ends as the task's status says: terminated (success; a diverged step is not
+    recorded) or truncated at `horizon`. Returns the episode's arrays plus `success`, `return`,
+    `length` and `unstable`."""
     obs = task.reset(demo)
     expert.reset()
     rec = {k: [] for k in ("observation", "action", "reward", "next_observation",
                            "terminated", "truncated")}
-    for t in range(horizon):
+    for _ in range(horizon):
         a = expert.act()
         task.step(a)
-        if task.unstable:
+        status = task.status(horizon)
+        if status.unstable:
             break
         nxt = task.observe()
         rec["observation"].append(obs)
         rec["action"].append(a)
         rec["reward"].append(task.reward())
         rec["next_observation"].append(nxt)
-        rec["terminated"].append(task.success)
-        rec["truncated"].append(t + 1 == horizon and not task.success)
+        rec["terminated"].append(status.terminated)
+        rec["truncated"].append(status.truncated)
         obs = nxt
-        if task.success:
+        if status.terminated:
             break
     out = {k: np.asarray(v) for k, v in rec.items()}
-    out["observation"] = out["observation"].reshape(-1, 36)
-    out["next_observation"] = out["next_observation"].reshape(-1, 36)
-    out["action"] = out["action"].reshape(-1, 18)
+    out["observation"] = out["observation"].reshape(-1, OBS_DIM)
+    out["next_observation"] = out["next_observation"].reshape(-1, OBS_DIM)
+    out["action"] = out["action"].reshape(-1, ACT_DIM)
     out.update(success=bool(task.success), unstable=bool(task.unstable),
                length=len(rec["action"]), **{"return": float(np.sum(out["reward"]))})
     return out

@@ -1,15 +1,56 @@
-"""Quaternions (w, x, y, z) and the 6-D rotation encoding (Zhou et al. 2019), vectorised.
+"""Quaternions (w, x, y, z) and the 6-D rotation encoding (Zhou et al. 2019).
 
-6-D encoding = the first two columns of the rotation matrix, flattened row-major:
-[R00, R01, R10, R11, R20, R21]; identity = [1, 0, 1... ] -> [1, 0, 0, 1, 0, 0].
-Every function accepts a leading batch shape.
+6-D encoding of a rotation R = its first two columns, flattened row-major:
+[R00, R01, R10, R11, R20, R21]; the identity is [1, 0, 0, 1, 0, 0] (`IDENTITY_6D`).
+- `encode_6d(quat, out)`: quaternion -> R (MuJoCo) -> those six numbers.
+- `decode_6d(six, out) -> bool`: Gram-Schmidt back to a rotation, x = a1 / |a1|,
+  y = (a2 - (x . a2) x) / |...|, z = x cross y, R = [x y z], then R -> unit quaternion (MuJoCo).
+  A (near) all-zero first column (|a1| < 1e-9), or a second column parallel to it, defines no
+  rotation: `out` becomes the identity and the call returns False, so callers count it (never a
+  random rotation). Any scale or skew of a valid encoding decodes to the same rotation.
+These two are the only 6-D conversions: scalar on purpose, they run once per arm on every
+control step (for two 3-vectors scalar math is several times faster than numpy calls). They
+share a module scratch buffer: call them from one thread at a time, like the simulation.
+
+The quaternion helpers below are vectorised: they accept a leading batch shape.
 """
 from __future__ import annotations
 
+import math
+
+import mujoco
 import numpy as np
 
 IDENTITY_6D = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+_MAT = np.empty(9)  # scratch of encode_6d / decode_6d
+
+
+def encode_6d(quat: np.ndarray, out: np.ndarray) -> None:
+    """6-D encoding of one unit quaternion (4,) into out (6,)."""
+    mat = _MAT
+    mujoco.mju_quat2Mat(mat, quat)
+    out[0], out[1], out[2], out[3], out[4], out[5] = mat[0], mat[1], mat[3], mat[4], mat[6], mat[7]
+
+
+def decode_6d(six, out: np.ndarray) -> bool:
+    """Gram-Schmidt 6-D -> unit quaternion into out (4,); False (and the identity) when the six
+    numbers define no rotation. `six`: six floats (a list is fastest, an array works)."""
+    r00, r01, r10, r11, r20, r21 = six
+    n1 = math.sqrt(r00 * r00 + r10 * r10 + r20 * r20)
+    x0, x1, x2 = (r00 / n1, r10 / n1, r20 / n1) if n1 >= 1e-9 else (0.0, 0.0, 0.0)
+    dot = x0 * r01 + x1 * r11 + x2 * r21
+    y0, y1, y2 = r01 - dot * x0, r11 - dot * x1, r21 - dot * x2
+    n2 = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    if n1 < 1e-9 or n2 < 1e-9:
+        out[:] = IDENTITY_QUAT
+        return False
+    y0, y1, y2 = y0 / n2, y1 / n2, y2 / n2
+    _MAT[:] = (x0, y0, x1 * y2 - x2 * y1,
+               x1, y1, x2 * y0 - x0 * y2,
+               x2, y2, x0 * y1 - x1 * y0)
+    mujoco.mju_mat2Quat(out, _MAT)
+    return True
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -40,62 +81,6 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
         2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
     ], axis=-1)
     return m.reshape(m.shape[:-1] + (3, 3))
-
-
-def mat_to_quat(m: np.ndarray) -> np.ndarray:
-    """Rotation matrix to unit quaternion with w >= 0.
-
-    Vectorised Shepperd: build the four candidate quaternions and keep, per matrix, the one
-    whose divisor is largest (numerically safest).
-    """
-    m = np.asarray(m, dtype=float)
-    r00, r01, r02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
-    r10, r11, r12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
-    r20, r21, r22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
-    cand = np.stack([
-        np.stack([1 + r00 + r11 + r22, r21 - r12, r02 - r20, r10 - r01], -1),
-        np.stack([r21 - r12, 1 + r00 - r11 - r22, r01 + r10, r02 + r20], -1),
-        np.stack([r02 - r20, r01 + r10, 1 - r00 + r11 - r22, r12 + r21], -1),
-        np.stack([r10 - r01, r02 + r20, r12 + r21, 1 - r00 - r11 + r22], -1),
-    ], -2)
-    diag = np.stack([1 + r00 + r11 + r22, 1 + r00 - r11 - r22, 1 - r00 + r11 - r22,
-                     1 - r00 - r11 + r22], -1)
-    k = np.argmax(diag, axis=-1)
-    q = np.take_along_axis(cand, k[..., None, None], axis=-2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0, -q, q)
-
-
-def quat_to_6d(q: np.ndarray) -> np.ndarray:
-    m = quat_to_mat(q)
-    return m[..., :, :2].reshape(m.shape[:-2] + (6,))
-
-
-def sixd_to_mat(x: np.ndarray, eps: float = 1e-9):
-    """Gram-Schmidt inverse of the 6-D encoding; returns (matrices, mask of invalid inputs).
-
-    A (near) all-zero first column, or a second column parallel to it, cannot define a
-    rotation: those entries become the identity and are flagged (never a random rotation).
-    """
-    x = np.asarray(x, dtype=float)
-    a = x.reshape(x.shape[:-1] + (3, 2))
-    a1, a2 = a[..., 0], a[..., 1]
-    n1 = np.linalg.norm(a1, axis=-1, keepdims=True)
-    b1 = a1 / np.maximum(n1, eps)
-    a2p = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
-    n2 = np.linalg.norm(a2p, axis=-1, keepdims=True)
-    b2 = a2p / np.maximum(n2, eps)
-    b3 = np.cross(b1, b2)
-    m = np.stack([b1, b2, b3], axis=-1)
-    invalid = (n1[..., 0] < eps) | (n2[..., 0] < eps)
-    if np.any(invalid):
-        m = np.where(invalid[..., None, None], np.eye(3), m)
-    return m, invalid
-
-
-def sixd_to_quat(x: np.ndarray):
-    m, invalid = sixd_to_mat(x)
-    return mat_to_quat(m), invalid
 
 
 def quat_to_rotvec(q: np.ndarray) -> np.ndarray:

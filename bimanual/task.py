@@ -1,4 +1,4 @@
-"""The four-peg insertion task: action -> targets -> OSC, observation, reward, success.
+"""The four-peg insertion task: action -> targets -> OSC, observation, reward, success, status.
 
 `QuadInsert` is the task logic on one simulation, written for speed (it is the hot path of
 every rollout). `QuadInsertTask` exposes the same logic as a dm_control composer `Task`
@@ -8,11 +8,20 @@ adapter (`bimanual.env`) drives `QuadInsert` directly, without composer's per-st
 Observation (36 = 2 x 18, left arm first), per arm: 6-D rotation of q_goal * q^-1, goal minus
 flange position, cube root of (pin point - hole point), EWMA of world force and torque.
 Action (18), per arm: 6-D delta rotation, then a velocity (m/s); the targets are the measured
-pose advanced by the delta rotation and by dt * velocity.
+pose advanced by the delta rotation and by dt * velocity. The 6-D conversions are
+`bimanual.rotations.encode_6d` / `decode_6d`; a rotation that decodes to nothing becomes the
+identity and is counted in `invalid_rotations`.
+
+Success: every pin point within tol_xy (per axis) and tol_z of its hole point, tested on the
+true state after every control step; once reached it holds for the rest of the episode.
+Status (`QuadInsert.status(horizon)`, the one rule both adapters end episodes by):
+terminated = success or unstable (the physics diverged); truncated = t >= horizon and not
+terminated. How the expert moves between its phases is the expert's business
+(`bimanual.expert`): the task only reports the state.
 """
 from __future__ import annotations
 
-import math
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -21,50 +30,23 @@ from dm_control.composer.observation import observable
 
 from bimanual.config import EnvConfig
 from bimanual.controller import OperationalSpaceController
-from bimanual.demos import OriginalDemo
+from bimanual.course import OriginalDemo
 from bimanual.noise import NoiseModel
+from bimanual.rotations import decode_6d, encode_6d
 from bimanual.scene import Scene
 from bimanual.sim import Simulation
 
 OBS_DIM, ACT_DIM = 36, 18
-
-
-def decode_action(action: np.ndarray, out_quat: np.ndarray) -> int:
-    """Gram-Schmidt 6-D -> quaternion for both arms into out_quat (2, 4); returns how many
-    rotations were invalid (all-zero or degenerate) and mapped to the identity.
-
-    Scalar math on purpose: for two 3-vectors it is several times faster than numpy calls."""
-    invalid = 0
-    mat = _MAT
-    for i in range(2):
-        r00, r01, r10, r11, r20, r21 = action[9 * i:9 * i + 6].tolist()
-        n1 = math.sqrt(r00 * r00 + r10 * r10 + r20 * r20)
-        x0, x1, x2 = (r00 / n1, r10 / n1, r20 / n1) if n1 >= 1e-9 else (0.0, 0.0, 0.0)
-        dot = x0 * r01 + x1 * r11 + x2 * r21
-        y0, y1, y2 = r01 - dot * x0, r11 - dot * x1, r21 - dot * x2
-        n2 = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-        if n1 < 1e-9 or n2 < 1e-9:  # no rotation defined: identity, counted
-            out_quat[i] = _IDENTITY
-            invalid += 1
-            continue
-        y0, y1, y2 = y0 / n2, y1 / n2, y2 / n2
-        mat[:] = (x0, y0, x1 * y2 - x2 * y1,
-                  x1, y1, x2 * y0 - x0 * y2,
-                  x2, y2, x0 * y1 - x1 * y0)
-        mujoco.mju_mat2Quat(out_quat[i], mat)
-    return invalid
-
-
-_MAT = np.empty(9)
-_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 _VEL_IDX = np.array([6, 7, 8, 15, 16, 17])
 
 
-def encode_rotation(quat: np.ndarray, out: np.ndarray) -> None:
-    """6-D encoding (first two matrix columns, row-major) of one quaternion into out (6,)."""
-    mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, quat)
-    out[0], out[1], out[2], out[3], out[4], out[5] = mat[0], mat[1], mat[3], mat[4], mat[6], mat[7]
+class Status(NamedTuple):
+    """Where an episode stands after a control step (fields in the env's flag order)."""
+
+    terminated: bool  # success or unstable: the episode ends, nothing to bootstrap
+    truncated: bool  # the horizon came first
+    success: bool
+    unstable: bool
 
 
 class QuadInsert:
@@ -85,14 +67,12 @@ class QuadInsert:
         self.demo: OriginalDemo | None = None
         self.t = 0
         self.ewma = np.zeros((2, 6))
-        self.phase_inserting = False
         self.success = False
         self.unstable = False
         self.invalid_rotations = 0
         self._tq = np.zeros((2, 4))
         self._dq = np.zeros((2, 4))
         self._obs = np.zeros(OBS_DIM)
-        self._v = np.zeros(3)
         self._tmpq = np.zeros(4)
         self._q = np.zeros(4)
         self._terms = np.zeros((2, 6))
@@ -109,7 +89,6 @@ class QuadInsert:
         self.demo = demo
         self.sim.set_state(demo.grasp_state)
         self.t = 0
-        self.phase_inserting = False
         self.success = False
         self.unstable = False
         self.noise.new_episode()
@@ -131,8 +110,11 @@ class QuadInsert:
     def command(self, action: np.ndarray) -> None:
         """Decode the action into flange targets and write the OSC torques (held for the
         substeps): targets = measured pose advanced by the delta rotation and dt * velocity."""
-        self.invalid_rotations += decode_action(action, self._dq)
-        self.command_targets(self._dq, action[_VEL_IDX].reshape(2, 3))
+        a, dq = action.tolist(), self._dq
+        for i in range(2):
+            if not decode_6d(a[9 * i:9 * i + 6], dq[i]):
+                self.invalid_rotations += 1
+        self.command_targets(dq, action[_VEL_IDX].reshape(2, 3))
 
     def command_targets(self, dquat: np.ndarray, velocity: np.ndarray) -> None:
         sim = self.sim
@@ -145,6 +127,8 @@ class QuadInsert:
         sim.set_gripper_force(self.grip_force)
 
     def after_physics(self) -> None:
+        """After the substeps: count the step, then read the new state once (wrench, key points,
+        force EWMA, success). A step that diverged only marks the task unstable."""
         self.t += 1
         if self.sim.is_unstable():
             self.unstable = True
@@ -152,7 +136,17 @@ class QuadInsert:
         self._refresh()
         a = self.cfg.task.ewma_alpha
         self.ewma += a * (self.noise.wrench(self._wrench) - self.ewma)
-        self._update_phase()
+        self._update_success()
+
+    def _update_success(self) -> None:
+        """Success is reached by an insertion and kept for the rest of the episode."""
+        if self.inserted():
+            self.success = True
+
+    def status(self, horizon: int) -> Status:
+        """The episode's status after the last control step, for an episode of `horizon` steps."""
+        done = self.success or self.unstable
+        return Status(done, self.t >= horizon and not done, self.success, self.unstable)
 
     # ------------------------------------------------------------------------ features
     def key_points(self):
@@ -165,31 +159,10 @@ class QuadInsert:
         return pins, holes
 
     def inserted(self) -> bool:
+        """Every pin point within tol_xy (per axis) and tol_z of its hole point, true state."""
         s = self.cfg.task.success
         e = np.abs(self._pins - self._holes)
         return bool((e[:, :2] < s.tol_xy).all() and (e[:, 2] < s.tol_z).all())
-
-    def _update_phase(self) -> None:
-        if self.inserted():
-            self.phase_inserting = True
-            self.success = True
-            return
-        if self.phase_inserting:
-            return
-        s = self.cfg.task.success
-        if self.t * self.sim.control_dt <= s.min_time:
-            return
-        d = self.sim.data
-        gp, gq = self.demo.goal_pos, self.demo.goal_quat
-        for i, b in enumerate(self.sim.flange_bodies):
-            if np.linalg.norm(d.xpos[b] - gp[i]) >= s.hover_pos_tol:
-                return
-            mujoco.mju_negQuat(self._tmpq, gq[i])
-            q = np.empty(4)
-            mujoco.mju_mulQuat(q, d.xquat[b], self._tmpq)
-            if np.linalg.norm(q[1:]) >= s.hover_rot_tol:
-                return
-        self.phase_inserting = True
 
     def observe(self) -> np.ndarray:
         sim = self.sim
@@ -202,7 +175,7 @@ class QuadInsert:
             o = 18 * i
             mujoco.mju_negQuat(self._tmpq, quat[i])
             mujoco.mju_mulQuat(q, gq[i], self._tmpq)
-            encode_rotation(q, obs[o:o + 6])
+            encode_6d(q, obs[o:o + 6])
             obs[o + 6:o + 9] = gp[i] - pos[i]
             obs[o + 9:o + 12] = peg[i]
             obs[o + 12:o + 18] = self.ewma[i]
@@ -226,7 +199,10 @@ class QuadInsert:
 
 
 class QuadInsertTask(composer.Task):
-    """The same task as a dm_control composer Task (`composer.Environment(task)` works)."""
+    """The same task as a dm_control composer Task (`composer.Environment(task)` works).
+
+    Episodes end by `QuadInsert.status`: discount 0 when terminated (success or divergence),
+    1 when only truncated at the horizon."""
 
     def __init__(self, cfg: EnvConfig, demos: list[OriginalDemo], horizon: int | None = None):
         self._cfg = cfg
@@ -271,8 +247,8 @@ class QuadInsertTask(composer.Task):
         return self._logic.reward()
 
     def should_terminate_episode(self, physics):
-        lg = self._logic
-        return lg.success or lg.unstable or lg.t >= self._horizon
+        st = self._logic.status(self._horizon)
+        return st.terminated or st.truncated
 
     def get_discount(self, physics):
-        return 0.0 if (self._logic.success or self._logic.unstable) else 1.0
+        return 0.0 if self._logic.status(self._horizon).terminated else 1.0

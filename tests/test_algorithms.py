@@ -2,7 +2,8 @@
 import numpy as np
 import torch
 
-from algorithms.common.base import Context
+from helpers import context, make
+
 from algorithms.common.evaluation import evaluation_steps
 from algorithms.common.networks import GaussianPolicy, add_elastic_net_grad_, elastic_net
 from algorithms.common.normalizers import Normalizer
@@ -46,28 +47,29 @@ def test_normalizer_standardises_expert_data():
 
 class _Data:
     def __init__(self, obs):
-        self.data = {"observation": obs}
+        self.data = {"observation": obs, "action": torch.zeros(len(obs), 18)}
+
+
+DAGGER = dict(rounds=2, rollouts_per_round=2, epochs=1, max_updates_per_round=None, batch_size=32,
+              lr=5e-5, hidden=[32, 32], activation="tanh", obsnorm="none", beta0=1.0,
+              beta_decay=0.95, l1=0.0, l2=0.0, deterministic_eval=False)
+
+
+def _dagger(demos, cfg, horizon=40, **over):
+    def make_train_env(n, expert_labels=False):
+        return make_env(cfg, num_envs=n, horizon=horizon, demos=demos, expert_labels=expert_labels)
+
+    ctx = context(_Data(torch.randn(100, 36)), make_env=make_train_env)
+    return make("dagger", dict(DAGGER, **over), ctx)
 
 
 def test_dagger_aggregate_grows_with_expert_labels(demos, cfg):
-    from omegaconf import OmegaConf
-
-    from algorithms.dagger import DAgger
-
-    def make_train_env(n):
-        return make_env(cfg, num_envs=n, horizon=40, demos=demos, expert_labels=True)
-
-    acfg = OmegaConf.create(dict(rounds=2, rollouts_per_round=2, epochs=1, max_updates_per_round=None, batch_size=32, lr=5e-5,
-                                 hidden=[32, 32], activation="tanh", obsnorm="none", beta0=1.0,
-                                 beta_decay=0.95, l1=0.0, l2=0.0, deterministic_eval=False))
-    ctx = Context(dataset=_Data(torch.randn(100, 36)), env_cfg=cfg, make_train_env=make_train_env,
-                  seed=0, log=lambda m, s: None)
-    algo = DAgger(acfg, ctx)
+    algo = _dagger(demos, cfg)
     assert len(algo.collect(0)) == 80  # 2 rollouts x 40 steps
     algo.train_until(1)
-    n1 = len(algo.agg_obs)
+    n1 = len(algo.buffer)
     algo.train_until(2)
-    assert n1 == 80 and len(algo.agg_obs) == 160
+    assert n1 == 80 and len(algo.buffer) == 160
     assert algo.beta(0) == 1.0 and abs(algo.beta(1) - 0.95) < 1e-12
     # labels are the expert's actions: at a reset state they equal a fresh expert's action
     env = make_env(cfg, demos=[demos[0]], expert_labels=True, horizon=40)
@@ -80,49 +82,91 @@ def test_dagger_aggregate_grows_with_expert_labels(demos, cfg):
 
 
 def test_beta_one_executes_the_expert_labels(demos, cfg):
-    from omegaconf import OmegaConf
-
-    from algorithms.dagger import DAgger
-
-    acfg = OmegaConf.create(dict(rounds=1, rollouts_per_round=1, epochs=1, max_updates_per_round=None, batch_size=32, lr=5e-5,
-                                 hidden=[16], activation="tanh", obsnorm="none", beta0=1.0,
-                                 beta_decay=0.95, l1=0.0, l2=0.0, deterministic_eval=False))
-    ctx = Context(dataset=_Data(torch.randn(10, 36)), env_cfg=cfg,
-                  make_train_env=lambda n: make_env(cfg, num_envs=n, horizon=30, demos=demos,
-                                                    expert_labels=True),
-                  seed=0, log=lambda m, s: None)
-    algo = DAgger(acfg, ctx)
-    env = ctx.make_train_env(1)
     from torchrl.collectors import Collector
-    from tensordict.nn import TensorDictModule
-    from algorithms.dagger import _BetaMixture
-    module = TensorDictModule(_BetaMixture(algo, 1.0), in_keys=["observation", "expert_action"],
-                              out_keys=["action"])
-    batch = next(iter(Collector(env, module, frames_per_batch=30, total_frames=30,
-                                     auto_register_policy_transforms=False)))
+
+    from algorithms.dagger import BetaMixture
+
+    algo = _dagger(demos, cfg, horizon=30, hidden=[16])
+    env = algo.ctx.make_env(1, expert_labels=True)
+    batch = next(iter(Collector(env, BetaMixture(algo.policy(), 1.0), frames_per_batch=30,
+                                total_frames=30, auto_register_policy_transforms=False)))
     assert torch.allclose(batch["action"], batch["expert_action"], atol=1e-6)
 
 
 def test_dagger_with_beta_below_one_stores_the_expert_label(demos, cfg):
-    from omegaconf import OmegaConf
-
-    from algorithms.dagger import DAgger
-
-    acfg = OmegaConf.create(dict(rounds=1, rollouts_per_round=2, epochs=1, max_updates_per_round=None,
-                                 batch_size=32, lr=5e-5, hidden=[16], activation="tanh",
-                                 obsnorm="none", beta0=0.5, beta_decay=0.95, l1=0.0, l2=0.0,
-                                 deterministic_eval=False))
-    ctx = Context(dataset=_Data(torch.randn(10, 36)), env_cfg=cfg,
-                  make_train_env=lambda n: make_env(cfg, num_envs=n, horizon=30, demos=demos,
-                                                    expert_labels=True),
-                  seed=0, log=lambda m, s: None)
-    algo = DAgger(acfg, ctx)
+    algo = _dagger(demos, cfg, horizon=30, hidden=[16], rounds=1, beta0=0.5)
     seen = []
     collect = algo.collect
     algo.collect = lambda r: seen.append(collect(r)) or seen[-1]
     algo.train_until(1)
     batch = seen[0]
-    assert torch.equal(algo.agg_obs, batch["observation"])
-    assert torch.equal(algo.agg_act, batch["expert_action"])
+    stored = algo.buffer[:len(algo.buffer)]
+    assert torch.equal(stored["observation"], batch["observation"])
+    assert torch.equal(stored["expert_action"], batch["expert_action"])
     # the executed actions were the mixture, measurably different from the labels
     assert (batch["action"] - batch["expert_action"]).abs().mean() > 0.05
+
+
+def test_dagger_resumes_with_its_aggregate(demos, cfg):
+    import io
+
+    a = _dagger(demos, cfg, horizon=20, rounds=2)
+    a.train_until(1)
+    saved = io.BytesIO()
+    torch.save(a.state_dict(), saved)
+    saved.seek(0)
+    b = _dagger(demos, cfg, horizon=20, rounds=2)
+    b.load_state_dict(torch.load(saved, weights_only=False))
+    assert len(b.buffer) == len(a.buffer) == 40
+    for algo in (a, b):
+        torch.manual_seed(0)
+        algo.train_until(2)
+    assert all(torch.equal(p, q) for p, q in zip(a.net.parameters(), b.net.parameters()))
+
+
+def test_unknown_algorithm_key_lists_the_valid_ones():
+    import pytest
+
+    from algorithms.common.base import AlgoConfigError, typed_config
+
+    with pytest.raises(AlgoConfigError, match="algo.lrr is not a setting of bc; valid keys: .*lr"):
+        typed_config({"name": "bc", "lrr": 1.0})
+    with pytest.raises(AlgoConfigError, match="unknown algorithm 'nope'"):
+        typed_config({"name": "nope"})
+    with pytest.raises(AlgoConfigError, match="algo.beta_decay=1.5 must lie in"):
+        typed_config({"name": "dagger", "beta_decay": 1.5})
+    with pytest.raises(AlgoConfigError, match="bad value"):
+        typed_config({"name": "bc", "lr": "fast"})
+
+
+def test_conf_algo_yaml_mirrors_the_typed_defaults():
+    """conf/algo/<name>.yaml holds exactly the paper's best values of the dataclass."""
+    import dataclasses
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    from algorithms.common.base import algorithm_class
+
+    conf = Path(__file__).resolve().parents[1] / "conf" / "algo"
+    for path in sorted(conf.glob("*.yaml")):
+        yaml = OmegaConf.to_container(OmegaConf.load(path))
+        defaults = dataclasses.asdict(algorithm_class(yaml["name"]).Config())
+        assert yaml == defaults, path.name
+
+
+def test_budget_paper_is_the_typed_defaults():
+    """`budget=paper` composes exactly the dataclass defaults (the paper's settings)."""
+    import dataclasses
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    from algorithms.common.base import algorithm_class, typed_config
+
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base=None):
+        for name in ("bc", "dagger", "act", "diffusion"):
+            composed = typed_config(compose(config_name="config", overrides=[f"algo={name}"]).algo)
+            assert composed == algorithm_class(name).Config(), name
+            assert dataclasses.asdict(composed) == dataclasses.asdict(algorithm_class(name).Config())

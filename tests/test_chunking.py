@@ -1,10 +1,13 @@
 """Chunked policies: windows, the executed slice, batched calls, EMA, checkpoints, bad horizons."""
+import io
+
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
+from helpers import Actor, context, make
+
 from algorithms.bench import SyntheticDataset
-from algorithms.common.base import Context
+from algorithms.common.base import AlgoConfigError, typed_config
 from algorithms.common.chunking import ChunkExecutor, check_horizons, window_indices
 
 ACT_CFG = dict(epochs=2, batch_size=16, max_batches_per_epoch=2, lr=1e-4, weight_decay=1e-4,
@@ -19,8 +22,7 @@ DIFF_CFG = dict(epochs=2, batch_size=16, max_batches_per_epoch=2, lr=1e-4, weigh
 
 
 def _ctx():
-    return Context(dataset=SyntheticDataset(n_eps=3, length=20), env_cfg=None, make_train_env=None, seed=0,
-                   log=lambda m, s: None)
+    return context(SyntheticDataset(n_eps=3, length=20))
 
 
 def test_windows_are_edge_padded_within_episodes():
@@ -41,22 +43,22 @@ def test_executor_runs_rows_3_to_6_with_one_call_per_chunk():
     def predict(window):
         calls.append(window.shape)
         n = window.shape[0]
-        return np.tile(np.arange(8, dtype=float)[None, :, None], (n, 1, 18)) + 100 * len(calls)
+        return torch.arange(8.0)[None, :, None].repeat(n, 1, 18) + 100 * len(calls)
 
     ex = ChunkExecutor(predict, 4, 4, 8)
     ex.reset(5)
-    out = [ex(np.zeros((5, 36)))[:, 0] for _ in range(8)]
+    out = [ex(torch.zeros(5, 36))[:, 0] for _ in range(8)]
     assert len(calls) == 2 and calls[0] == (5, 4, 36)  # one batched call per chunk
     assert [o[0] for o in out] == [103, 104, 105, 106, 203, 204, 205, 206]
 
 
 def test_temporal_ensemble_averages_overlapping_predictions():
-    ex = ChunkExecutor(lambda w: np.ones((w.shape[0], 8, 18)) * w[:, -1, :1].numpy()[:, None],
+    ex = ChunkExecutor(lambda w: torch.ones(w.shape[0], 8, 18) * w[:, -1, :1][:, None],
                        4, 4, 8, temporal_ensemble=True, ensemble_k=0.0)
     ex.reset(1)
-    a0 = ex(np.full((1, 36), 1.0))
-    a1 = ex(np.full((1, 36), 3.0))
-    assert np.allclose(a0, 1.0) and np.allclose(a1, 2.0)  # mean of the two predictions for t=1
+    a0 = ex(torch.full((1, 36), 1.0))
+    a1 = ex(torch.full((1, 36), 3.0))
+    assert torch.allclose(a0, torch.tensor(1.0)) and torch.allclose(a1, torch.tensor(2.0))  # mean of the two predictions for t=1
 
 
 @pytest.mark.parametrize("h,a,p", [(0, 4, 8), (4, 6, 8), (4, 0, 8)])
@@ -65,40 +67,48 @@ def test_impossible_horizons(h, a, p):
         check_horizons(h, a, p)
 
 
-def test_act_hidden_not_divisible_by_heads():
-    from algorithms.act import ACT
-    with pytest.raises(ValueError, match="divisible"):
-        ACT(OmegaConf.create(dict(ACT_CFG, hidden=30)), _ctx())
-
-
-def test_unet_downsampling_must_divide_horizon():
-    from algorithms.diffusion import DiffusionPolicy
-    with pytest.raises(ValueError, match="down-sampling"):
-        DiffusionPolicy(OmegaConf.create(dict(DIFF_CFG, down_dims=[8, 16, 32, 64, 128])), _ctx())
+@pytest.mark.parametrize("name,cfg,msg", [
+    ("act", dict(ACT_CFG, hidden=30), "divisible"),
+    ("diffusion", dict(DIFF_CFG, down_dims=[8, 16, 32, 64, 128]), "down-sampling"),
+    ("act", dict(ACT_CFG, action_horizon=6), "does not fit"),
+    ("diffusion", dict(DIFF_CFG, inference="euler"), "valid: ddpm, ddim"),
+])
+def test_impossible_settings_fail_before_building(name, cfg, msg):
+    with pytest.raises(AlgoConfigError, match=msg):
+        typed_config(dict(cfg, name=name))
 
 
 def test_ema_is_separate_from_training_weights():
-    from algorithms.diffusion import DiffusionPolicy
-    algo = DiffusionPolicy(OmegaConf.create(DIFF_CFG), _ctx())
+    algo = make("diffusion", DIFF_CFG, _ctx())
     algo.train_until(2)
-    algo.reset_policy(1)
+    actor = Actor(algo)
+    actor.reset(1)
     train_w = [p.detach().clone() for p in algo.model.parameters()]
     ema_w = [p.detach().clone() for p in algo.ema_model.parameters()]
     assert any(not torch.allclose(a, b) for a, b in zip(train_w, ema_w))
-    algo.act(np.zeros((1, 36)))
+    actor(np.zeros((1, 36)))
     assert all(torch.equal(a, p) for a, p in zip(train_w, algo.model.parameters()))
 
 
 @pytest.mark.parametrize("name,cfg", [("act", ACT_CFG), ("diffusion", DIFF_CFG)])
-def test_checkpoint_reloads_to_the_same_actions(name, cfg):
-    from algorithms.common.base import build
-    a = build(name, OmegaConf.create(cfg), _ctx())
+def test_checkpoint_reloads_to_the_same_actions_and_training(name, cfg):
+    a = make(name, cfg, _ctx())
     a.train_until(1)
-    b = build(name, OmegaConf.create(cfg), _ctx())
-    b.load_state_dict(a.state_dict())
+    b = make(name, cfg, _ctx())
+    saved = io.BytesIO()  # through bytes, as a checkpoint file (no shared tensors)
+    torch.save(a.state_dict(), saved)
+    saved.seek(0)
+    b.load_state_dict(torch.load(saved, weights_only=False))
     obs = np.random.default_rng(0).normal(size=(3, 36))
     out = []
     for algo in (a, b):
-        algo.reset_policy(3, seed=5)
-        out.append(np.stack([algo.act(obs) for _ in range(5)]))
+        actor = Actor(algo)
+        actor.reset(3, seed=5)
+        out.append(np.stack([actor(obs) for _ in range(5)]))
     assert np.allclose(out[0], out[1], atol=1e-6)
+    # the replay buffer's sampler and generator are part of the state: training goes on alike
+    # (dropout draws from torch's global generator, which train.py checkpoints itself)
+    for algo in (a, b):
+        torch.manual_seed(0)
+        algo.train_until(2)
+    assert all(torch.equal(p, q) for p, q in zip(a.model.parameters(), b.model.parameters()))

@@ -9,8 +9,9 @@ import torch
 
 from bimanual.config import load_env_config
 from bimanual.dataset import DatasetError, load_dataset
-from bimanual.demos import (OriginalDemo, _work, _worker_init, build_dataset, config_fingerprint,
-                            demo_seed, episode_seed, load_demos, save_demos)
+from bimanual.course import OriginalDemo, load_demos, save_demos
+from bimanual.demos import (_work, _worker_init, build_dataset, config_fingerprint, demo_seed,
+                            episode_seed)
 from bimanual.expert import WaypointExpert
 from bimanual.sim import Simulation
 
@@ -148,6 +149,15 @@ def test_bad_original_demo_files(tmp_path):
         load_demos(tmp_path / "nope.npz")
     with pytest.raises(ValueError):
         OriginalDemo(0, np.full((5, 14), np.nan), np.zeros(3), np.zeros(4), 0.3)
+
+
+def test_pipeline_re_exports_the_record():
+    """`bimanual.course` holds the record and its I/O; the pipeline hands the same objects on."""
+    import bimanual.course
+    import bimanual.demos
+
+    for name in ("OriginalDemo", "load_demos", "save_demos"):
+        assert getattr(bimanual.demos, name) is getattr(bimanual.course, name)
 
 
 @pytest.mark.parametrize("args,msg", [

@@ -10,7 +10,7 @@ from torchrl.envs.utils import check_env_specs
 
 from bimanual import make_env
 from bimanual.expert import PathInsertionExpert
-from bimanual.task import QuadInsertTask
+from bimanual.task import QuadInsertTask, Status
 
 
 @pytest.fixture(scope="module")
@@ -145,6 +145,23 @@ def test_composer_task_runs(cfg, demos):
         ts = denv.step(a)
         steps += 1
     assert steps == 5 and np.isfinite(ts.reward)
+    assert ts.discount == 1.0  # truncated at the horizon: not terminal
+    # termination and discount are the task's status: success (or divergence) is terminal
+    task._logic.success = True
+    assert task.should_terminate_episode(denv.physics) and task.get_discount(denv.physics) == 0.0
+
+
+def test_env_flags_are_the_task_status(demos):
+    env = make_env("zero_noise", demos=demos, seed=0, num_envs=2, horizon=3)
+    td = env.reset()
+    for _ in range(3):
+        td = env.step(td.set("action", _hold_action((2,))))
+        for i, task in enumerate(env.tasks):
+            status = task.status(env.horizon)
+            assert [bool(td["next", k][i]) for k in Status._fields] == list(status)
+            assert bool(td["next", "done"][i]) == (status.terminated or status.truncated)
+        td = env.step_mdp(td)
+    assert status == Status(terminated=False, truncated=True, success=False, unstable=False)
 
 
 def test_render_rgb(env):

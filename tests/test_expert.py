@@ -37,6 +37,38 @@ def test_action_noise_changes_recorded_actions(demos):
     assert np.allclose(out[0][6:9], out[1][6:9], rtol=0.35, atol=0.03)  # within the noise band
 
 
+def test_phase_switches_at_the_hover_pose_after_min_time(cfg, demos):
+    """The expert's own phase: path following from the start state; insertion, for good, once
+    both flanges are at the demo's goal pose after min_time, or once the task has succeeded."""
+    from bimanual.course import OriginalDemo
+
+    task = QuadInsert(Simulation(cfg.scene), cfg, np.random.default_rng(0))
+    expert = PathInsertionExpert(task)
+    task.reset(demos[0])
+    expert.reset()
+    fp, fq = task.sim.flange_pos(), task.sim.flange_quat()
+    course = demos[0].course.copy()
+    course[-2] = np.concatenate([fp[0], fq[0], fp[1], fq[1]])  # the goal: where the flanges are
+    d = demos[0]
+    task.demo = OriginalDemo(d.seed, course, d.start_pos, d.start_quat, d.lift_height,
+                             d.grasp_state)
+    dt, min_time = task.sim.control_dt, cfg.task.success.min_time
+    first = next(t for t in range(1, 10_000) if t * dt > min_time)
+    for t, inserting in ((0, False), (first - 1, False), (first, True), (first + 1, True)):
+        task.t = t
+        expert.act()
+        assert expert.inserting is inserting, t
+    task.t = 0  # a new episode's start state: path following again
+    expert.act()
+    assert not expert.inserting
+    # success switches at any time, hover or not
+    task.reset(demos[1])
+    expert.reset()
+    task.t, task.success = 1, True
+    expert.act()
+    assert expert.inserting
+
+
 def test_optional_rotation_integral_still_inserts(demos):
     cfg = load_env_config("zero_noise", ["expert.insert_rot_i=0.05"])
     task = QuadInsert(Simulation(cfg.scene), cfg, np.random.default_rng(0))

@@ -10,10 +10,9 @@ observations determines the future actions, so the chunks are learnable too).
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
+from helpers import Actor, context, make
 from tensordict import TensorDict
 
-from algorithms.common.base import Context
 from algorithms.common.chunking import ChunkExecutor
 
 N_EPS, LENGTH = 4, 40
@@ -37,8 +36,7 @@ class SmoothDataset:
 
 
 def _ctx(log=None):
-    return Context(dataset=SmoothDataset(), env_cfg=None, make_train_env=None, seed=0,
-                   log=log or (lambda m, s: None))
+    return context(SmoothDataset(), log)
 
 
 @pytest.fixture(autouse=True)
@@ -67,13 +65,15 @@ def test_bc_fits_the_training_actions():
     from algorithms.bc import BC
     ds = SmoothDataset()
     obs, act = ds.data["observation"].numpy(), ds.data["action"].numpy()
-    algo = BC(OmegaConf.create(BC_CFG), _ctx())
-    algo.reset_policy(len(obs), seed=0)
-    untrained = np.abs(algo.act(obs) - act).mean()  # zero-initialised mean layer: predicts 0
+    algo = make("bc", BC_CFG, _ctx())
+    assert isinstance(algo, BC)
+    actor = Actor(algo)
+    actor.reset(len(obs), seed=0)
+    untrained = np.abs(actor(obs) - act).mean()  # zero-initialised mean layer: predicts 0
     algo.train_until(algo.total_steps)
     assert algo.step == BC_CFG["iterations"]
-    algo.reset_policy(len(obs), seed=0)
-    mae = np.abs(algo.act(obs) - act).mean()
+    actor.reset(len(obs), seed=0)
+    mae = np.abs(actor(obs) - act).mean()
     mean_baseline = np.abs(act.mean(0) - act).mean()  # what a wrong-target fit converges to
     print(f"BC MAE {mae:.4f} untrained {untrained:.4f} mean-baseline {mean_baseline:.4f}")
     # measured: MAE 0.0036 (threshold 0.03); untrained 0.53 and the mean-action fit a wrong
@@ -84,14 +84,15 @@ def test_bc_fits_the_training_actions():
 
 def _chunks(algo):
     """Predicted (z = 0) and target chunks, raw units, for every training window."""
-    pred = algo._predict_raw(algo.obs[algo.obs_idx])
-    return pred, algo.actions[algo.act_idx].numpy()
+    w = algo.windows.all()
+    return algo._predict_raw(w["obs_window"]).numpy(), w["action_chunk"].numpy()
 
 
 def test_act_fits_the_training_chunks():
     from algorithms.act import ACT
     losses = []
-    algo = ACT(OmegaConf.create(ACT_CFG), _ctx(lambda m, s: losses.append(m["train/loss"])))
+    algo = make("act", ACT_CFG, _ctx(lambda m, s: losses.append(m["train/loss"])))
+    assert isinstance(algo, ACT)
     pred0, target = _chunks(algo)
     untrained = np.abs(pred0 - target).mean()
     algo.train_until(algo.total_steps)
@@ -107,10 +108,12 @@ def test_act_fits_the_training_chunks():
     assert mae < 0.2 * mean_baseline and mae < 0.2 * untrained
     # closed loop through the executor (one chunk per 4 steps, rows 3..6 executed), the four
     # episodes side by side: the executed actions are the training actions of steps 0..7
-    algo.reset_policy(N_EPS)
+    actor = Actor(algo)
+    actor.reset(N_EPS)
     starts = np.arange(N_EPS) * LENGTH
-    executed = np.stack([algo.act(algo.obs[starts + t].numpy()) for t in range(8)])
-    expert = np.stack([algo.actions[starts + t].numpy() for t in range(8)])
+    data = SmoothDataset().data
+    executed = np.stack([actor(data["observation"][starts + t]) for t in range(8)])
+    expert = np.stack([data["action"][starts + t].numpy() for t in range(8)])
     assert algo.executor.calls == 2
     closed_loop = np.abs(executed - expert).mean()
     print(f"ACT closed-loop MAE {closed_loop:.4f}")  # measured 0.033 (threshold 0.06)
@@ -125,7 +128,8 @@ def test_diffusion_loss_falls():
     # (down_dims [16, 32] plateaus at ~0.98); 64 x 4 = 256 >= 144.
     cfg = dict(DIFF_CFG, epochs=60, lr=1e-3, weight_decay=0.0, warmup_steps=50,
                down_dims=[64, 128], step_dim=32)
-    algo = DiffusionPolicy(OmegaConf.create(cfg), _ctx(lambda m, s: losses.append(m["train/loss"])))
+    algo = make("diffusion", cfg, _ctx(lambda m, s: losses.append(m["train/loss"])))
+    assert isinstance(algo, DiffusionPolicy)
     algo.train_until(algo.total_steps)
     assert len(losses) == cfg["epochs"]
     first, last = losses[0], float(np.mean(losses[-3:]))
@@ -145,13 +149,13 @@ def test_temporal_ensemble_weights_favour_the_oldest_prediction():
         c = len(calls)
         calls.append(c)
         # chunk of call c: row r holds 100 (c + 1) + r, on every action dimension
-        rows = 100.0 * (c + 1) + np.arange(p, dtype=float)
-        return np.tile(rows[None, :, None], (window.shape[0], 1, 18))
+        rows = 100.0 * (c + 1) + torch.arange(p, dtype=torch.float64)
+        return rows[None, :, None].repeat(window.shape[0], 1, 18)
 
     ex = ChunkExecutor(predict, h, a, p, temporal_ensemble=True, ensemble_k=k)
     ex.reset(2)
     for t in range(9):
-        out = ex(np.zeros((2, 36)))
+        out = ex(torch.zeros(2, 36)).numpy()
         # predictions for step t: from the calls made at steps s = t-4 .. t (the executed part
         # of a chunk, rows h-1 .. p-1, covers p - h + 1 = 5 steps), row h-1 + (t - s)
         made = [s for s in range(t + 1) if t - s < p - h + 1]  # oldest first
@@ -169,21 +173,23 @@ def _tiny_diffusion(steps=2):
     from algorithms.diffusion import DiffusionPolicy
     torch.manual_seed(0)  # the U-Net's initial weights come from the global generator
     cfg = dict(DIFF_CFG, epochs=steps, max_batches_per_epoch=1, ema_decay=0.9999)
-    algo = DiffusionPolicy(OmegaConf.create(cfg), _ctx())
+    algo = make("diffusion", cfg, _ctx())
+    assert isinstance(algo, DiffusionPolicy)
     algo.train_until(steps)
+    algo.actor = Actor(algo)
     return algo
 
 
 def _rollout(algo, obs, seed=3, steps=5):
-    algo.reset_policy(len(obs), seed=seed)
-    return np.stack([algo.act(obs) for _ in range(steps)])
+    algo.actor.reset(len(obs), seed=seed)
+    return np.stack([algo.actor(obs) for _ in range(steps)])
 
 
 def test_diffusion_acts_with_the_ema_weights():
     obs = SmoothDataset().data["observation"][:3].numpy()
     ref = _rollout(_tiny_diffusion(), obs)
 
-    # Same run, then the training weights wrecked before the evaluation starts: reset_policy
+    # Same run, then the training weights wrecked before the evaluation starts: the policy reset
     # copies the EMA (kept apart from the training net) into the evaluation net, so nothing
     # of the training weights may reach the actions.
     algo = _tiny_diffusion()
@@ -197,19 +203,19 @@ def test_diffusion_acts_with_the_ema_weights():
     # evaluating leaves the training weights alone (the reference copied the EMA over them)
     assert all(torch.equal(w, prm) for w, prm in zip(wrecked, algo.model.parameters()))
     assert np.allclose(out, ref, atol=1e-6)
-    # reset_policy synced the evaluation net to the EMA's shadow weights
+    # the policy reset synced the evaluation net to the EMA's shadow weights
     assert all(torch.equal(e, s) for e, s in
                zip(algo.ema_model.parameters(), algo.ema.shadow_params))
     with torch.no_grad():  # also when the training weights change during the evaluation
         for prm in algo.model.parameters():
             prm.zero_()
-    algo.reset_policy(len(obs), seed=3)
-    first = algo.act(obs)
+    algo.actor.reset(len(obs), seed=3)
+    first = algo.actor(obs)
     assert np.allclose(first, ref[0], atol=1e-6)
 
-    # and the evaluation net is what acts: perturbing it (after reset_policy's sync) matters
-    algo.reset_policy(len(obs), seed=3)
+    # and the evaluation net is what acts: perturbing it (after the reset's sync) matters
+    algo.actor.reset(len(obs), seed=3)
     with torch.no_grad():
         for prm in algo.ema_model.parameters():
             prm.add_(torch.randn_like(prm) * 0.5)
-    assert not np.allclose(algo.act(obs), ref[0], atol=1e-3)
+    assert not np.allclose(algo.actor(obs), ref[0], atol=1e-3)

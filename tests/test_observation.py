@@ -3,7 +3,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from bimanual.demos import OriginalDemo
+from bimanual.course import OriginalDemo
 from bimanual.rotations import quat_mul, yaw_quat
 from bimanual.sim import Simulation
 from bimanual.task import QuadInsert

@@ -3,44 +3,66 @@ import math
 
 import numpy as np
 
-from bimanual.rotations import (IDENTITY_6D, quat_mul, quat_normalize, quat_to_6d, quat_to_mat,
-                                sixd_to_quat, yaw_quat)
-from bimanual.task import decode_action, encode_rotation
+from bimanual.rotations import (IDENTITY_6D, decode_6d, encode_6d, quat_mul, quat_normalize,
+                                quat_to_mat, yaw_quat)
+
+
+def _encode(q):
+    out = np.empty(6)
+    encode_6d(q, out)
+    return out
+
+
+def _decode(six):
+    out = np.empty(4)
+    ok = decode_6d(six, out)
+    return out, ok
 
 
 def test_identity_and_a_yaw_by_hand():
-    assert np.allclose(quat_to_6d(np.array([1.0, 0, 0, 0])), IDENTITY_6D)
+    assert np.allclose(_encode(np.array([1.0, 0, 0, 0])), IDENTITY_6D)
     # yaw 90 deg: columns (0, 1, 0) and (-1, 0, 0) -> row-major [R00, R01, R10, R11, R20, R21]
-    assert np.allclose(quat_to_6d(yaw_quat(math.pi / 2)), [0, -1, 1, 0, 0, 0], atol=1e-12)
+    assert np.allclose(_encode(yaw_quat(math.pi / 2)), [0, -1, 1, 0, 0, 0], atol=1e-12)
+    # the encoding is the first two columns of the rotation matrix
+    q = quat_normalize(np.array([0.3, -0.5, 0.2, 0.7]))
+    assert np.allclose(_encode(q), quat_to_mat(q)[:, :2].reshape(6), atol=1e-12)
 
 
 def test_round_trip_and_gram_schmidt(rng):
     q = quat_normalize(rng.normal(size=(500, 4)))
-    q = np.where(q[:, :1] < 0, -q, q)
-    back, invalid = sixd_to_quat(quat_to_6d(q))
-    assert not invalid.any() and np.allclose(back, q, atol=1e-12)
-    # a scaled, skewed 6-D vector decodes to the Gram-Schmidt rotation
-    x = quat_to_6d(q[0]).reshape(3, 2)
+    for qi in q:
+        back, ok = _decode(_encode(qi))
+        assert ok and np.allclose(np.linalg.norm(back), 1.0)
+        assert np.allclose(quat_to_mat(back), quat_to_mat(qi), atol=1e-12)  # same rotation
+        assert np.isclose(abs(back @ qi), 1.0)  # same quaternion up to sign
+    # a scaled, skewed 6-D vector decodes to the Gram-Schmidt rotation: the same one
+    x = _encode(q[0]).reshape(3, 2)
     skew = np.stack([3.0 * x[:, 0], 0.5 * x[:, 1] + 0.7 * x[:, 0]], axis=1).reshape(6)
-    back, _ = sixd_to_quat(skew)
-    assert np.allclose(back, q[0], atol=1e-12)
+    back, ok = _decode(skew)
+    assert ok and np.allclose(quat_to_mat(back), quat_to_mat(q[0]), atol=1e-12)
+    # lists (the hot path's input) and arrays decode alike, bit for bit
+    assert np.array_equal(_decode(skew.tolist())[0], back)
 
 
 def test_zero_6d_is_identity_and_flagged():
-    q, invalid = sixd_to_quat(np.zeros(6))
-    assert invalid and np.allclose(q, [1, 0, 0, 0])
+    q, ok = _decode(np.zeros(6))
+    assert not ok and np.array_equal(q, [1, 0, 0, 0])
+    # a second column parallel to the first defines no rotation either
+    q, ok = _decode([1.0, 2.0, 0.0, 0.0, 0.0, 0.0])
+    assert not ok and np.array_equal(q, [1, 0, 0, 0])
 
 
-def test_fast_decoder_matches_reference(rng):
-    q = quat_normalize(rng.normal(size=(2, 4)))
+def test_task_counts_invalid_rotations(cfg):
+    from bimanual.sim import Simulation
+    from bimanual.task import QuadInsert
+
+    task = QuadInsert(Simulation(cfg.scene), cfg, np.random.default_rng(0))
+    task.sim.set_state(task.sim.initial_state)
+    task._refresh()
     action = np.zeros(18)
-    for i in range(2):
-        encode_rotation(q[i], action[9 * i:9 * i + 6])
-    out = np.zeros((2, 4))
-    assert decode_action(action, out) == 0
-    same_rotation = np.abs(np.sum(out * q, axis=1))
-    assert np.allclose(same_rotation, 1.0)
-    assert np.allclose(quat_to_mat(out), quat_to_mat(q))
+    action[9:15] = IDENTITY_6D  # left all-zero, right the identity
+    task.command(action)
+    assert task.invalid_rotations == 1 and np.array_equal(task._dq, [[1, 0, 0, 0], [1, 0, 0, 0]])
 
 
 def test_quat_mul_composes_yaws():

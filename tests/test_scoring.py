@@ -2,8 +2,10 @@
 100 % through the evaluation loop."""
 import numpy as np
 import pytest
+import torch
 
 from algorithms.common.evaluation import run_evaluation
+from algorithms.common.policy import ActingPolicy
 from bimanual import make_env
 from bimanual.expert import PathInsertionExpert, expert_episode
 from bimanual.seeding import Purpose, stream
@@ -14,34 +16,37 @@ HOLD = np.zeros(18)
 HOLD[[0, 3, 9, 12]] = 1.0  # identity rotations, zero velocity
 
 
-class HoldPolicy:
+class HoldPolicy(ActingPolicy):
     """Holds still; optionally blows up simulation 0's physics before step `diverge_at`."""
 
     def __init__(self, env, diverge_at=None, action=HOLD):
-        self.env, self.diverge_at, self.action = env, diverge_at, action
+        super().__init__(self._hold, "cpu", reset=self._start)
+        self.env, self.diverge_at = env, diverge_at
+        self.action = torch.as_tensor(action, dtype=torch.float32)
 
-    def reset_policy(self, n, seed=0):
-        self.n, self.t = n, 0
+    def _start(self, n, seed):
+        self.t = 0
 
-    def act(self, obs):
+    def _hold(self, obs):
         self.t += 1
         if self.t == self.diverge_at:
             self.env.tasks[0].sim.data.qvel[:] = np.nan
-        return np.tile(self.action, (self.n, 1))
+        return self.action.expand(obs.shape[0], -1)
 
 
-class ExpertPolicy:
+class ExpertPolicy(ActingPolicy):
     """The two-stage expert of every simulation, as a policy (it reads the true state)."""
 
     def __init__(self, env):
+        super().__init__(self._act_all, "cpu", reset=self._start)
         self.experts = [PathInsertionExpert(t) for t in env.tasks]
 
-    def reset_policy(self, n, seed=0):
+    def _start(self, n, seed):
         for e in self.experts:
             e.reset()
 
-    def act(self, obs):
-        return np.stack([e.act() for e in self.experts])
+    def _act_all(self, obs):
+        return torch.as_tensor(np.stack([e.act() for e in self.experts]), dtype=torch.float32)
 
 
 def _evaluate(demos, horizon, policy_factory, n=2):

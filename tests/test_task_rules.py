@@ -72,15 +72,17 @@ def test_both_pairs_and_all_axes_must_hold(task):
     assert task.inserted()
 
 
-def test_phase_update_marks_success(task):
-    task.t = 0
-    task.success = task.phase_inserting = False
+def test_insertion_marks_success_for_good(task):
+    task.success = False
     _set(task, np.array([[0.0, 0.0, 0.0006], [0.0, 0.0, 0.0]]))
-    task._update_phase()  # t = 0 is before min_time: no hover check, so no demo needed
-    assert not task.success and not task.phase_inserting
+    task._update_success()
+    assert not task.success
     _set(task, np.array([[0.001, -0.001, 0.0003], [-0.0015, 0.0015, -0.0003]]))
-    task._update_phase()
-    assert task.success and task.phase_inserting
+    task._update_success()
+    assert task.success
+    _set(task, np.array([[0.0, 0.0, 0.0006], [0.0, 0.0, 0.0]]))
+    task._update_success()
+    assert task.success  # kept for the rest of the episode
 
 
 # ------------------------------------------------------------------------------ noise table

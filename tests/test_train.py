@@ -42,6 +42,7 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert res["algorithm"] == algo and res["env"] == "zero_noise" and res["demos"] == 2
     assert len(res["evaluations"]) == n_evals
     assert res["budget"] == "smoke" and res["eval_starts"] == "train"
+    assert res["device"] == "cpu" or res["device"].startswith("cuda")
     for e in res["evaluations"]:
         assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
                           "unstable_episodes", "invalid_rotations", "singular_steps"}
@@ -122,7 +123,7 @@ def test_evaluation_on_held_out_starts(warm, tmp_path):
     assert res["eval_starts"] == "val"
     val = list(warm.glob("orig/*/val.npz"))
     train_demos = list(warm.glob("orig/*/train.npz"))
-    from bimanual.demos import load_demos
+    from bimanual.course import load_demos
     assert val and not ({d.seed for d in load_demos(val[0])}
                         & {d.seed for d in load_demos(train_demos[0])})
 
@@ -157,6 +158,9 @@ def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
     (["algo.batch_size=-1"], "algo.batch_size"),
     (["budget=other"], "paper"),  # Hydra lists the valid budgets
     (["eval.starts=other"], "valid: train, val"),
+    (["+algo.lrr=1"], "algo.lrr is not a setting of bc; valid keys"),
+    (["device=tpu"], "valid: auto | cpu | cuda"),
+    (["precision=16"], "valid: 32, bf16"),
     (["demos=3"], "holds 2"),
     (["env.controller.kp=25"], "another scene/controller/task/expert config"),
 ])

@@ -1,16 +1,61 @@
-"""The surface every algorithm exposes to `train.py`.
+"""The surface every algorithm exposes to `train.py`, and what it is given.
 
 `train.py` owns the schedule (when to evaluate), evaluation, checkpoints and logging; an
-algorithm only knows how to train for a budget, act on a batch of observations, and save or
-restore its whole state (networks, optimisers, random generators, data it collected).
+algorithm only knows how to train for a budget, hand out its acting policy (one TensorDict
+module, used by evaluation and by every collector) and save or restore its whole state
+(networks, optimisers, random generators, replay buffers).
+
+Each algorithm owns a typed config (a dataclass whose defaults are the paper's best values,
+ref §6.7; `conf/algo/<name>.yaml` mirrors it) that validates itself: an unknown key or an
+impossible value fails before anything runs, naming the key and the fix.
 """
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import importlib
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+
+class AlgoConfigError(ValueError):
+    """An algorithm setting that cannot work; raised before any training."""
+
+
+@dataclass
+class AlgoConfig:
+    """Base of the algorithms' typed configs; `name` selects the algorithm."""
+
+    name: str = ""
+
+    def validate(self) -> None:
+        """Raise `AlgoConfigError` naming the key and the fix; subclasses extend it."""
+
+    # helpers for subclasses' validate()
+    def need_positive(self, *keys: str) -> None:
+        for k in keys:
+            v = getattr(self, k)
+            values = v if isinstance(v, (list, tuple)) else [v]
+            if v is None or any(x is None or not x > 0 for x in values):
+                raise AlgoConfigError(f"algo.{k}={v} is impossible: it must be > 0 "
+                                      f"(e.g. algo.{k}=<a positive value>)")
+
+    def need_range(self, key: str, lo: float, hi: float, lo_open=False, hi_open=False) -> None:
+        v = getattr(self, key)
+        ok = (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+        if not ok:
+            lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
+            raise AlgoConfigError(f"algo.{key}={v} must lie in {lb}{lo}, {hi}{rb}")
+
+    def need_choice(self, key: str, choices) -> None:
+        if getattr(self, key) not in choices:
+            raise AlgoConfigError(f"algo.{key}={getattr(self, key)!r} is not valid; "
+                                  f"valid: {', '.join(map(str, choices))}")
 
 
 def _no_progress(step: float) -> None:
@@ -19,48 +64,64 @@ def _no_progress(step: float) -> None:
 
 @dataclass
 class Context:
-    """What an algorithm may use: the expert data, env factories, the run's seed streams, a
-    logger and a progress callback."""
+    """What an algorithm is given; it asks for exactly what it needs.
 
-    dataset: Any  # bimanual.dataset.ExpertDataset
-    env_cfg: Any  # bimanual.config.EnvConfig
-    make_train_env: Callable[..., Any]  # (num_envs) -> BimanualEnv with expert labels
+    obs_dim / act_dim come from the env's specs (never spelled as literals in algorithms);
+    `make_env(num_envs, expert_labels)` builds batched training envs (training horizon, the
+    training demos' starts); `device` holds the networks (the simulation stays on CPU)."""
+
+    dataset: Any  # bimanual.dataset.ExpertDataset (or anything with `.data`)
+    obs_dim: int
+    act_dim: int
     seed: int
-    log: Callable[[dict, int], None]  # per-step metrics
+    log: Callable[[dict, int], None] = lambda metrics, step: None  # noqa: E731
     progress: Callable[[float], None] = _no_progress  # training reached this step (fractional ok)
+    make_env: Callable[..., Any] | None = None  # (num_envs, expert_labels=False) -> BimanualEnv
+    device: torch.device = dataclasses.field(default_factory=lambda: torch.device("cpu"))
+    precision: str = "32"  # 32 | bf16 (autocast in training where the algorithm allows it)
 
     def torch_generator(self, purpose, *index) -> torch.Generator:
-        """A torch generator on the run's stream for `purpose` (`bimanual.seeding.Purpose`)."""
+        """A CPU torch generator on the run's stream for `purpose` (`bimanual.seeding`).
+        Random tensors are drawn on the CPU and moved, so a run is the same on any device."""
         from bimanual import seeding
 
         return seeding.torch_generator(self.seed, purpose, *index)
+
+    def torch_seed(self, purpose, *index) -> int:
+        from bimanual import seeding
+
+        return seeding.torch_seed(self.seed, purpose, *index)
 
     def seed_stream(self, purpose, *index) -> np.random.SeedSequence:
         from bimanual import seeding
 
         return seeding.stream(self.seed, purpose, *index)
 
+    def autocast(self):
+        if self.precision == "bf16":
+            return torch.autocast(self.device.type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
 
 class Algorithm:
     name = "base"
-    total_steps: int  # length of training in the algorithm's own unit (iterations, rounds)
+    Config: type[AlgoConfig] = AlgoConfig
+    unit = "steps"      # the unit of `total_steps` (iterations, rounds, epochs)
+    total_steps: int
 
-    def __init__(self, cfg, ctx: Context):
+    def __init__(self, cfg: AlgoConfig, ctx: Context):
         self.cfg = cfg
         self.ctx = ctx
+        self.device = ctx.device
         self.step = 0
 
     def train_until(self, step: int) -> None:
         """Advance training to `step` (<= total_steps)."""
         raise NotImplementedError
 
-    def reset_policy(self, n: int, seed: int = 0) -> None:
-        """Start n new episodes (chunked policies clear their queues); `seed` fixes any
-        sampling the policy does during these episodes."""
-
-    @torch.no_grad()
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        """(n, 36) observations -> (n, 18) actions; one network call for the batch."""
+    def policy(self):
+        """The acting policy: a `TensorDictModuleBase` that reads `observation` and writes
+        `action` and has `reset(n, seed)` (see `algorithms.common.policy.ActingPolicy`)."""
         raise NotImplementedError
 
     def state_dict(self) -> dict:
@@ -78,14 +139,34 @@ def register(cls: type[Algorithm]) -> type[Algorithm]:
     return cls
 
 
-def build(name: str, cfg, ctx: Context) -> Algorithm:
-    import importlib
-
+def algorithm_class(name: str) -> type[Algorithm]:
     if name not in REGISTRY:
         try:
             importlib.import_module(f"algorithms.{name}")
         except ModuleNotFoundError:
             pass
     if name not in REGISTRY:
-        raise ValueError(f"unknown algorithm {name!r}; available: {', '.join(sorted(REGISTRY))}")
-    return REGISTRY[name](cfg, ctx)
+        raise AlgoConfigError(f"unknown algorithm {name!r}; available: {', '.join(sorted(REGISTRY))}")
+    return REGISTRY[name]
+
+
+def typed_config(cfg) -> AlgoConfig:
+    """`cfg.algo` (a DictConfig or dict with `name`) -> the algorithm's validated dataclass."""
+    raw = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
+    cls = algorithm_class(raw.get("name", ""))
+    valid = [f.name for f in dataclasses.fields(cls.Config)]
+    unknown = sorted(set(raw) - set(valid))
+    if unknown:
+        raise AlgoConfigError(f"algo.{unknown[0]} is not a setting of {cls.name}; valid keys: "
+                              f"{', '.join(valid)}")
+    try:
+        typed = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(cls.Config), raw))
+    except OmegaConfBaseException as err:
+        raise AlgoConfigError(f"bad value in algo: {err.msg if hasattr(err, 'msg') else err}") from err
+    typed.validate()
+    return typed
+
+
+def build(cfg, ctx: Context) -> Algorithm:
+    typed = cfg if isinstance(cfg, AlgoConfig) else typed_config(cfg)
+    return algorithm_class(typed.name)(typed, ctx)

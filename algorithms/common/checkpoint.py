@@ -31,4 +31,6 @@ def load(path: str | os.PathLike) -> dict | None:
     path = Path(path)
     if not path.exists():
         return None
-    return torch.load(path, weights_only=False)
+    # map to the CPU: a run trained on a GPU resumes or evaluates anywhere; each module's
+    # load_state_dict then copies the tensors onto its own device
+    return torch.load(path, map_location="cpu", weights_only=False)

@@ -1,32 +1,66 @@
-"""What ACT and Diffusion Policy share: windowed expert data, min-max normalisation, epochs
-of shuffled minibatches, and closed-loop execution of predicted chunks."""
+"""What ACT and Diffusion Policy share: windowed expert data in a replay buffer, min-max
+normalisation, epochs of shuffled minibatches, and closed-loop execution of predicted chunks
+inside the acting policy module."""
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass
+
 import torch
 
-from algorithms.common.base import Algorithm
-from algorithms.common.chunking import ChunkExecutor, MinMax, check_horizons, window_indices
+from algorithms.common.base import Algorithm, AlgoConfig, AlgoConfigError
+from algorithms.common.chunking import ChunkExecutor, check_horizons, window_indices
+from algorithms.common.data import GatherWindows, buffer_state, load_buffer_state, window_buffer
+from algorithms.common.normalizers import MinMax
+from algorithms.common.policy import ActingPolicy
 from bimanual.seeding import Purpose
 
 
-class ChunkedImitator(Algorithm):
-    """Subclasses build `self.model` and implement `loss(obs_w, act_chunk)` and
-    `predict(obs_w)` on normalised tensors (obs_w: (n, H, 36), chunks: (n, P, 18))."""
+@dataclass
+class ChunkedConfig(AlgoConfig):
+    epochs: int = 100
+    batch_size: int = 256
+    max_batches_per_epoch: int | None = None  # cap (budget=cpu); None: full passes
+    lr: float = 1.0e-4
+    weight_decay: float = 1.0e-4
+    obs_horizon: int = 4
+    action_horizon: int = 4
+    pred_horizon: int = 8
 
-    def __init__(self, cfg, ctx):
+    def validate(self) -> None:
+        self.need_positive("epochs", "batch_size", "lr", "pred_horizon")
+        if self.max_batches_per_epoch is not None:
+            self.need_positive("max_batches_per_epoch")
+        if self.weight_decay < 0:
+            raise AlgoConfigError(f"algo.weight_decay={self.weight_decay} must be >= 0")
+        try:
+            check_horizons(self.obs_horizon, self.action_horizon, self.pred_horizon)
+        except ValueError as err:
+            raise AlgoConfigError(str(err)) from err
+
+
+class ChunkedImitator(Algorithm):
+    """Subclasses build `self.model` and `self.opt` and implement `loss(obs_w, act_chunk)`
+    and `predict(obs_w)` on normalised tensors (obs_w: (n, H, obs), chunks: (n, P, act))."""
+
+    unit = "epochs"
+    temporal_ensemble = False
+    ensemble_k = 0.01
+
+    def __init__(self, cfg: ChunkedConfig, ctx):
         super().__init__(cfg, ctx)
-        check_horizons(cfg.obs_horizon, cfg.action_horizon, cfg.pred_horizon)
         data = ctx.dataset.data
-        self.obs = data["observation"].clone().float()
-        self.actions = data["action"].clone().float()
-        self.obs_idx, self.act_idx = window_indices(data["episode"], cfg.obs_horizon, cfg.pred_horizon)
-        self.obs_norm = MinMax(self.obs.shape[1]).fit(self.obs)
-        self.act_norm = MinMax(self.actions.shape[1]).fit(self.actions)
+        obs, actions = data["observation"].float(), data["action"].float()
+        obs_idx, act_idx = window_indices(data["episode"], cfg.obs_horizon, cfg.pred_horizon)
+        self.obs_norm = MinMax(ctx.obs_dim).fit(obs).to(self.device)
+        self.act_norm = MinMax(ctx.act_dim).fit(actions).to(self.device)
         self.gen = ctx.torch_generator(Purpose.MINIBATCH)
+        self.sample_gen = ctx.torch_generator(Purpose.POLICY_SAMPLING)
+        self.windows = GatherWindows(obs, actions, obs_idx, act_idx)
+        self.buffer = window_buffer(self.windows, cfg.batch_size, self.gen)
+        self.n_windows = len(obs_idx)
         self.total_steps = int(cfg.epochs)
         self.executor = ChunkExecutor(self._predict_raw, cfg.obs_horizon, cfg.action_horizon,
-                                      cfg.pred_horizon, bool(cfg.get("temporal_ensemble", False)))
+                                      cfg.pred_horizon, self.temporal_ensemble, self.ensemble_k)
 
     # ------------------------------------------------------------------ to implement
     def loss(self, obs_w: torch.Tensor, act_chunk: torch.Tensor) -> torch.Tensor:
@@ -40,51 +74,52 @@ class ChunkedImitator(Algorithm):
 
     # ---------------------------------------------------------------------- training
     def batches_per_epoch(self) -> int:
-        n = -(-len(self.obs) // self.cfg.batch_size)
-        cap = self.cfg.get("max_batches_per_epoch")
+        n = -(-self.n_windows // self.cfg.batch_size)
+        cap = self.cfg.max_batches_per_epoch
         return min(n, cap) if cap else n
 
     def train_until(self, step: int) -> None:
-        cfg = self.cfg
         while self.step < step:
             self.model.train()
-            perm = torch.randperm(len(self.obs), generator=self.gen)
-            total, count = 0.0, 0
-            nb = self.batches_per_epoch()
+            total, nb = 0.0, self.batches_per_epoch()
             for b in range(nb):
-                idx = perm[b * cfg.batch_size:(b + 1) * cfg.batch_size]
-                obs_w = self.obs_norm(self.obs[self.obs_idx[idx]])
-                chunk = self.act_norm(self.actions[self.act_idx[idx]])
-                loss = self.loss(obs_w, chunk)
+                batch = self.buffer.sample().to(self.device)
+                obs_w = self.obs_norm(batch["obs_window"])
+                chunk = self.act_norm(batch["action_chunk"])
+                with self.ctx.autocast():
+                    loss = self.loss(obs_w, chunk)
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 self.opt.step()
                 self.after_update()
                 total += float(loss.detach())
-                count += 1
                 self.ctx.progress(self.step + (b + 1) / nb)
             self.step += 1
-            self.ctx.log({"train/loss": total / max(count, 1)}, self.step)
+            self.ctx.log({"train/loss": total / max(nb, 1)}, self.step)
+
+    def randn(self, shape, generator: torch.Generator) -> torch.Tensor:
+        """Standard normal samples drawn on the CPU generator, moved to the device."""
+        return torch.randn(shape, generator=generator).to(self.device)
 
     # ---------------------------------------------------------------------- acting
     @torch.no_grad()
-    def _predict_raw(self, obs_window: torch.Tensor) -> np.ndarray:
+    def _predict_raw(self, obs_window: torch.Tensor) -> torch.Tensor:
         self.model.eval()
         chunk = self.predict(self.obs_norm(obs_window))
-        return self.act_norm.inverse(chunk).numpy()
+        return self.act_norm.inverse(chunk.float())
 
-    def reset_policy(self, n: int, seed: int = 0) -> None:
-        self.eval_gen = torch.Generator().manual_seed(seed)
+    def reset_episodes(self, n: int, seed: int = 0) -> None:
+        self.sample_gen.manual_seed(seed)
         self.executor.reset(n)
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.executor(obs)
+    def policy(self) -> ActingPolicy:
+        return ActingPolicy(self.executor, self.device, reset=self.reset_episodes)
 
     # ---------------------------------------------------------------------- state
     def state_dict(self) -> dict:
         return {"step": self.step, "model": self.model.state_dict(), "opt": self.opt.state_dict(),
                 "obs_norm": self.obs_norm.state_dict(), "act_norm": self.act_norm.state_dict(),
-                "gen": self.gen.get_state()}
+                "buffer": buffer_state(self.buffer, self.gen)}
 
     def load_state_dict(self, state: dict) -> None:
         self.step = state["step"]
@@ -92,4 +127,4 @@ class ChunkedImitator(Algorithm):
         self.opt.load_state_dict(state["opt"])
         self.obs_norm.load_state_dict(state["obs_norm"])
         self.act_norm.load_state_dict(state["act_norm"])
-        self.gen.set_state(state["gen"])
+        load_buffer_state(self.buffer, self.gen, state["buffer"])

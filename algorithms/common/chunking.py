@@ -8,9 +8,6 @@ the actions for the current step and the next A-1 ones.
 """
 from __future__ import annotations
 
-from collections import deque
-
-import numpy as np
 import torch
 
 
@@ -41,71 +38,51 @@ def window_indices(episode: torch.Tensor, obs_horizon: int, pred_horizon: int):
     return torch.maximum(torch.minimum(obs_idx, hi), lo), torch.maximum(torch.minimum(act_idx, hi), lo)
 
 
-class MinMax(torch.nn.Module):
-    """Min-max normalisation to [-1, 1] per dimension (ref §6.5-6.6)."""
-
-    def __init__(self, dim: int):
-        super().__init__()
-        self.register_buffer("lo", torch.zeros(dim))
-        self.register_buffer("hi", torch.ones(dim))
-
-    def fit(self, x: torch.Tensor) -> "MinMax":
-        self.lo.copy_(x.min(0).values)
-        self.hi.copy_(x.max(0).values)
-        return self
-
-    def forward(self, x):
-        span = (self.hi - self.lo).clamp_min(1e-6)
-        return 2 * (x - self.lo) / span - 1
-
-    def inverse(self, y):
-        span = (self.hi - self.lo).clamp_min(1e-6)
-        return (y + 1) / 2 * span + self.lo
-
-
 class ChunkExecutor:
-    """Runs a chunk predictor in closed loop for a batch of rollouts.
+    """Runs a chunk predictor in closed loop for a batch of rollouts, on tensors.
 
     Keeps the last H observations of every rollout (the first one tiled at the start) and a
     queue of planned actions; when the queue runs dry it makes one network call for the whole
     batch and queues rows H-1 .. H-1+A-1. With `temporal_ensemble`, every step instead asks
     for a new chunk and averages all predictions made for the current step with weights
-    exp(-k * age) (ACT's temporal ensembling)."""
+    exp(-k * i), i = 0 for the oldest prediction (ACT's temporal ensembling)."""
 
     def __init__(self, predict, obs_horizon: int, action_horizon: int, pred_horizon: int,
                  temporal_ensemble: bool = False, ensemble_k: float = 0.01):
-        self.predict = predict  # (n, H, obs) float tensor -> (n, P, act) numpy or tensor
+        self.predict = predict  # (n, H, obs) tensor -> (n, P, act) tensor
         self.h, self.a, self.p = obs_horizon, action_horizon, pred_horizon
         self.ensemble, self.k = temporal_ensemble, ensemble_k
         self.calls = 0
+        self.reset(0)
 
     def reset(self, n: int) -> None:
-        self.history: deque | None = None
-        self.queue: list[np.ndarray] = []
+        self.history: torch.Tensor | None = None
+        self.queue: list[torch.Tensor] = []
         self.n = n
         self.t = 0
-        self.past: list[tuple[int, np.ndarray]] = []  # (step made, chunk) for ensembling
+        self.past: list[tuple[int, torch.Tensor]] = []  # (step made, chunk) for ensembling
 
-    def _window(self, obs: np.ndarray) -> torch.Tensor:
+    def _window(self, obs: torch.Tensor) -> torch.Tensor:
         if self.history is None:
-            self.history = deque([obs] * self.h, maxlen=self.h)
+            self.history = obs.unsqueeze(1).repeat(1, self.h, 1)
         else:
-            self.history.append(obs)
-        return torch.as_tensor(np.stack(self.history, axis=1), dtype=torch.float32)
+            self.history = torch.cat([self.history[:, 1:], obs.unsqueeze(1)], dim=1)
+        return self.history
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
+    def __call__(self, obs: torch.Tensor) -> torch.Tensor:
         window = self._window(obs)
         if self.ensemble:
-            chunk = np.asarray(self.predict(window))
+            chunk = self.predict(window)
             self.calls += 1
             self.past.append((self.t, chunk[:, self.h - 1:]))
             self.past = [(s, c) for s, c in self.past if self.t - s < c.shape[1]]
-            preds = np.stack([c[:, self.t - s] for s, c in self.past])  # oldest first
-            w = np.exp(-self.k * np.arange(len(preds)))[:, None, None]
+            preds = torch.stack([c[:, self.t - s] for s, c in self.past])  # oldest first
+            w = torch.exp(-self.k * torch.arange(len(preds), dtype=preds.dtype,
+                                                 device=preds.device))[:, None, None]
             self.t += 1
             return (preds * w).sum(0) / w.sum()
         if not self.queue:
-            chunk = np.asarray(self.predict(window))
+            chunk = self.predict(window)
             self.calls += 1
             self.queue = [chunk[:, self.h - 1 + j] for j in range(self.a)]
         self.t += 1

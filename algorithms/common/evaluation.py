@@ -23,7 +23,8 @@ def evaluation_steps(total: int, num_evals: int) -> list[int]:
 
 
 def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True, on_step=None) -> dict:
-    """Roll every simulation of `env` out once with `policy` (an `Algorithm`).
+    """Roll every simulation of `env` out once with `policy`, the algorithm's acting
+    TensorDict module (`observation` in, `action` out, `reset(n, seed)`).
 
     `seed` seeds the policy's own sampling for these episodes (the caller seeds the env).
     Besides return, success and steps, the result counts what went wrong: episodes whose
@@ -34,43 +35,37 @@ def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True, on_ste
     t0 = time.perf_counter()
     before = env.counters()
     td = env.reset()
-    policy.reset_policy(n, seed)
-    done = np.zeros(n, dtype=bool)
-    returns = np.zeros(n)
-    success = np.zeros(n, dtype=bool)
-    unstable = np.zeros(n, dtype=bool)
-    lengths = np.zeros(n, dtype=int)
+    policy.reset(n, seed)
+    done = torch.zeros(n, dtype=torch.bool)
+    returns = torch.zeros(n, dtype=torch.float64)
+    success = torch.zeros(n, dtype=torch.bool)
+    unstable = torch.zeros(n, dtype=torch.bool)
+    lengths = torch.zeros(n, dtype=torch.int64)
     obs_log, act_log, ep_log = [], [], []
     steps = 0
     while not done.all():
-        obs = td["observation"].reshape(n, -1).numpy()
-        action = policy.act(obs)
+        td = policy(td)
         if keep_samples:
-            live = np.flatnonzero(~done)
-            obs_log.append(obs[live])
-            act_log.append(action[live])
+            live = torch.nonzero(~done).squeeze(1)
+            obs_log.append(td["observation"].reshape(n, -1)[live])
+            act_log.append(td["action"].reshape(n, -1)[live])
             ep_log.append(live)
-        td["action"] = torch.as_tensor(action, dtype=torch.float32).reshape(env.action_spec.shape)
         out = env.step(td)["next"]
-        r = out["reward"].reshape(n).numpy()
-        d = out["done"].reshape(n).numpy()
-        s = out["success"].reshape(n).numpy()
-        u = out["unstable"].reshape(n).numpy()
         live = ~done
-        returns[live] += r[live]
-        lengths[live] += 1
-        success |= s & live
-        unstable |= u & live
+        returns += torch.where(live, out["reward"].reshape(n).double(), 0.0)
+        lengths += live
+        success |= out["success"].reshape(n) & live
+        unstable |= out["unstable"].reshape(n) & live
         steps += int(live.sum())
-        done |= d
+        done |= out["done"].reshape(n)
         td = out
         if on_step is not None:
             on_step(steps)
     after = env.counters()
     res = {
         "return_mean": float(returns.mean()),
-        "return_se": float(returns.std(ddof=1) / math.sqrt(n)) if n > 1 else 0.0,
-        "success_rate": float(success.mean()),
+        "return_se": float(returns.std() / math.sqrt(n)) if n > 1 else 0.0,
+        "success_rate": float(success.double().mean()),
         "env_steps": int(steps),
         "wall_s": time.perf_counter() - t0,
         "unstable_episodes": int(unstable.sum()),
@@ -80,6 +75,6 @@ def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True, on_ste
         "lengths": lengths.tolist(),
     }
     if keep_samples:
-        res["samples"] = {"observation": np.concatenate(obs_log), "action": np.concatenate(act_log),
-                          "rollout": np.concatenate(ep_log)}
+        res["samples"] = {"observation": torch.cat(obs_log).numpy(),
+                          "action": torch.cat(act_log).numpy(), "rollout": torch.cat(ep_log).numpy()}
     return res

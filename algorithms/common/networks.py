@@ -44,7 +44,8 @@ class GaussianPolicy(nn.Module):
         mean = self.net(obs)
         if deterministic:
             return mean
-        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+        # drawn on the generator's (CPU) device and moved: the same samples on any device
+        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype).to(mean.device)
         return mean + noise * self.log_std.exp()
 
 

@@ -18,3 +18,4 @@ dropout: 0.1
 activation: relu
 kl_weight: 100.0
 temporal_ensemble: false
+ensemble_k: 0.01       # temporal-ensembling weights exp(-k i), i = 0 the oldest prediction

@@ -1,0 +1,78 @@
+"""The Gaussian MLP imitator shared by BC and DAgger (paper §III-A/B; ref §6.1-6.2).
+
+Policy: an MLP mean (tanh, zero-initialised output layer) with a state-independent learned
+log-std. One update: Adam on the NLL of the target actions, plus the elastic net applied as
+its (sub)gradient on the weight matrices. Observations are standardised with the expert
+data's statistics (`obsnorm: expertdata`) or left raw (`none`). The acting policy samples from
+the Gaussian (`deterministic_eval: false`, as the reference) or returns its mean.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from algorithms.common.base import Algorithm, AlgoConfig, AlgoConfigError
+from algorithms.common.networks import ACTIVATIONS, GaussianPolicy, add_elastic_net_grad_
+from algorithms.common.normalizers import MODES, Normalizer
+from algorithms.common.policy import ActingPolicy
+from bimanual.seeding import Purpose
+
+
+@dataclass
+class GaussianImitatorConfig(AlgoConfig):
+    batch_size: int = 128
+    lr: float = 5.0e-4
+    hidden: list[int] = field(default_factory=lambda: [512, 512, 512])
+    activation: str = "tanh"
+    obsnorm: str = "expertdata"   # expertdata | none
+    l1: float = 1.0e-4
+    l2: float = 1.0e-4
+    deterministic_eval: bool = False
+
+    def validate(self) -> None:
+        self.need_positive("batch_size", "lr", "hidden")
+        self.need_choice("activation", list(ACTIVATIONS))
+        self.need_choice("obsnorm", MODES)
+        for k in ("l1", "l2"):
+            if getattr(self, k) < 0:
+                raise AlgoConfigError(f"algo.{k}={getattr(self, k)} must be >= 0")
+
+
+class GaussianImitator(Algorithm):
+    """Subclasses call `_build_policy` with the observations that fit the normaliser."""
+
+    def _build_policy(self, fit_obs: torch.Tensor) -> None:
+        cfg, ctx = self.cfg, self.ctx
+        self.norm = Normalizer(ctx.obs_dim, cfg.obsnorm).fit(fit_obs.float()).to(self.device)
+        self.net = GaussianPolicy(ctx.obs_dim, ctx.act_dim, list(cfg.hidden), cfg.activation).to(self.device)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
+        self.gen = ctx.torch_generator(Purpose.MINIBATCH)           # minibatches, training samples
+        self.sample_gen = ctx.torch_generator(Purpose.POLICY_SAMPLING)  # reseeded per episode set
+
+    def update(self, obs: torch.Tensor, act: torch.Tensor) -> float:
+        """One Adam step on NLL + elastic net; returns the NLL."""
+        nll = self.net.nll(self.norm(obs), act)
+        self.opt.zero_grad(set_to_none=True)
+        nll.backward()
+        add_elastic_net_grad_(self.net, self.cfg.l1, self.cfg.l2)
+        self.opt.step()
+        return float(nll.detach())
+
+    def sample_action(self, obs: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        return self.net.act(self.norm(obs), self.cfg.deterministic_eval, generator)
+
+    def policy(self) -> ActingPolicy:
+        return ActingPolicy(lambda obs: self.sample_action(obs, self.sample_gen), self.device,
+                            reset=lambda n, seed: self.sample_gen.manual_seed(seed))
+
+    def state_dict(self) -> dict:
+        return {"step": self.step, "policy": self.net.state_dict(), "norm": self.norm.state_dict(),
+                "opt": self.opt.state_dict(), "gen": self.gen.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.step = state["step"]
+        self.net.load_state_dict(state["policy"])
+        self.norm.load_state_dict(state["norm"])
+        self.opt.load_state_dict(state["opt"])
+        self.gen.set_state(state["gen"])
