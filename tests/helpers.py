@@ -32,3 +32,10 @@ class Actor:
     def __call__(self, obs) -> np.ndarray:
         obs = torch.as_tensor(np.asarray(obs), dtype=torch.float32)
         return self.policy(TensorDict({"observation": obs}, [obs.shape[0]]))["action"].numpy()
+
+
+def repeated_actions(algo, obs, steps: int, seed: int = 0) -> np.ndarray:
+    """(steps, n, act) actions of a fresh set of n episodes fed the same observations."""
+    actor = Actor(algo)
+    actor.reset(len(obs), seed=seed)
+    return np.stack([actor(obs) for _ in range(steps)])

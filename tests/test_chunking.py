@@ -4,7 +4,7 @@ import io
 import numpy as np
 import pytest
 import torch
-from helpers import Actor, context, make
+from helpers import Actor, context, make, repeated_actions
 
 from algorithms.bench import SyntheticDataset
 from algorithms.common.base import AlgoConfigError, typed_config
@@ -100,12 +100,8 @@ def test_checkpoint_reloads_to_the_same_actions_and_training(name, cfg):
     saved.seek(0)
     b.load_state_dict(torch.load(saved, weights_only=False))
     obs = np.random.default_rng(0).normal(size=(3, 36))
-    out = []
-    for algo in (a, b):
-        actor = Actor(algo)
-        actor.reset(3, seed=5)
-        out.append(np.stack([actor(obs) for _ in range(5)]))
-    assert np.allclose(out[0], out[1], atol=1e-6)
+    assert np.allclose(repeated_actions(a, obs, 5, seed=5), repeated_actions(b, obs, 5, seed=5),
+                       atol=1e-6)
     # the replay buffer's sampler and generator are part of the state: training goes on alike
     # (dropout draws from torch's global generator, which train.py checkpoints itself)
     for algo in (a, b):

@@ -1,0 +1,52 @@
+"""Devices: networks on `device`, simulation on CPU, checkpoints that load anywhere.
+
+Tests marked `cuda` need a CUDA device and are skipped without one (CI runs on CPU)."""
+import io
+
+import numpy as np
+import pytest
+import torch
+from helpers import context, make, repeated_actions
+
+from algorithms.bench import SyntheticDataset
+
+BC = dict(iterations=20, batch_size=16, lr=1e-3, hidden=[32], activation="tanh",
+          obsnorm="expertdata", l1=0.0, l2=0.0, deterministic_eval=True, log_every=10)
+ACT = dict(epochs=1, batch_size=16, max_batches_per_epoch=2, lr=1e-4, weight_decay=1e-4,
+           obs_horizon=4, action_horizon=4, pred_horizon=8, hidden=32, heads=4, ff=64,
+           enc_layers=1, dec_layers=1, latent=8, dropout=0.0, activation="relu", kl_weight=10.0)
+needs_cuda = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+
+
+def _through_bytes(state):
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    buf.seek(0)
+    return torch.load(buf, map_location="cpu", weights_only=False)
+
+
+def test_cuda_is_refused_clearly_without_a_gpu():
+    from train import ConfigError, resolve_device
+
+    assert resolve_device("cpu") == torch.device("cpu")
+    if torch.cuda.is_available():
+        assert resolve_device("auto").type == "cuda"
+    else:
+        assert resolve_device("auto") == torch.device("cpu")
+        with pytest.raises(ConfigError, match="no CUDA device; use device=cpu"):
+            resolve_device("cuda")
+
+
+@pytest.mark.cuda
+@needs_cuda
+@pytest.mark.parametrize("name,cfg", [("bc", BC), ("act", ACT)])
+def test_trained_on_gpu_acts_the_same_on_cpu(name, cfg):
+    ds = SyntheticDataset(n_eps=3, length=20)
+    gpu = make(name, cfg, context(ds, device=torch.device("cuda")))
+    gpu.train_until(gpu.total_steps)
+    assert next(gpu.model.parameters() if name == "act" else gpu.net.parameters()).is_cuda
+    cpu = make(name, cfg, context(ds))
+    cpu.load_state_dict(_through_bytes(gpu.state_dict()))
+    obs = np.random.default_rng(0).normal(size=(4, 36))
+    assert np.allclose(repeated_actions(gpu, obs, 4, seed=1), repeated_actions(cpu, obs, 4, seed=1),
+                       atol=1e-4)
