@@ -19,6 +19,7 @@ checkpoint; a finished one is never overwritten. The Hydra main returns the best
 """
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -225,17 +226,19 @@ def run(cfg: DictConfig) -> float:
     name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{seed}"
     logger = Loggers(cfg, run_dir, name)
 
-    def make_train_env(num_envs: int, expert_labels: bool = False):
-        return make_env(env_cfg, num_envs=num_envs, horizon=int(cfg.eval.train_horizon),
-                        demos=train_demos, expert_labels=expert_labels, progress=False)
+    def env_factory(num_envs: int, expert_labels: bool = False):
+        return functools.partial(make_env, env_cfg, num_envs=num_envs,
+                                 horizon=int(cfg.eval.train_horizon), demos=train_demos,
+                                 expert_labels=expert_labels, progress=False)
 
     eval_env = make_env(env_cfg, num_envs=int(cfg.eval.rollouts), horizon=int(cfg.eval.horizon),
                         demos=eval_demos, progress=False)
     bar = None
     ctx = base.Context(dataset=dataset, obs_dim=eval_env.observation_spec["observation"].shape[-1],
                        act_dim=eval_env.action_spec.shape[-1], seed=seed, log=logger,
-                       progress=lambda step: bar.train(step), make_env=make_train_env,
-                       device=device, precision=str(cfg.precision))
+                       progress=lambda step: bar.train(step), env_factory=env_factory,
+                       train_horizon=int(cfg.eval.train_horizon), device=device,
+                       precision=str(cfg.precision))
     torch.manual_seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT))  # network initialisation
     algo = base.build(algo_cfg, ctx)
     policy = algo.policy()
@@ -284,6 +287,7 @@ def run(cfg: DictConfig) -> float:
                              "evaluations": evaluations, "train_wall_s": train_wall}, ckpt_path)
     finally:
         bar.close()
+        algo.close()
     best = max(evaluations, key=lambda e: e["return_mean"])
     results = {
         "algorithm": cfg.algo.name, "env": env_cfg.name, "demos": int(cfg.demos),

@@ -56,10 +56,13 @@ DAGGER = dict(rounds=2, rollouts_per_round=2, epochs=1, max_updates_per_round=No
 
 
 def _dagger(demos, cfg, horizon=40, **over):
-    def make_train_env(n, expert_labels=False):
-        return make_env(cfg, num_envs=n, horizon=horizon, demos=demos, expert_labels=expert_labels)
+    import functools
 
-    ctx = context(_Data(torch.randn(100, 36)), make_env=make_train_env)
+    def env_factory(n, expert_labels=False):
+        return functools.partial(make_env, cfg, num_envs=n, horizon=horizon, demos=demos,
+                                 expert_labels=expert_labels)
+
+    ctx = context(_Data(torch.randn(100, 36)), env_factory=env_factory, train_horizon=horizon)
     return make("dagger", dict(DAGGER, **over), ctx)
 
 

@@ -67,8 +67,10 @@ class Context:
     """What an algorithm is given; it asks for exactly what it needs.
 
     obs_dim / act_dim come from the env's specs (never spelled as literals in algorithms);
-    `make_env(num_envs, expert_labels)` builds batched training envs (training horizon, the
-    training demos' starts); `device` holds the networks (the simulation stays on CPU)."""
+    `env_factory(num_envs, expert_labels)` returns a picklable zero-argument factory of a
+    batched training env (training horizon `train_horizon`, the training demos' starts), for
+    collectors in other processes; `make_env(...)` builds one here. `device` holds the
+    networks (the simulation stays on CPU)."""
 
     dataset: Any  # bimanual.dataset.ExpertDataset (or anything with `.data`)
     obs_dim: int
@@ -76,9 +78,16 @@ class Context:
     seed: int
     log: Callable[[dict, int], None] = lambda metrics, step: None  # noqa: E731
     progress: Callable[[float], None] = _no_progress  # training reached this step (fractional ok)
-    make_env: Callable[..., Any] | None = None  # (num_envs, expert_labels=False) -> BimanualEnv
+    env_factory: Callable[..., Callable[[], Any]] | None = None  # (num_envs, expert_labels)
+    train_horizon: int = 1600
     device: torch.device = dataclasses.field(default_factory=lambda: torch.device("cpu"))
     precision: str = "32"  # 32 | bf16 (autocast in training where the algorithm allows it)
+
+    def make_env(self, num_envs: int, expert_labels: bool = False):
+        """A batched training env in this process."""
+        if self.env_factory is None:
+            raise RuntimeError("this algorithm needs training envs, but the Context has no env_factory")
+        return self.env_factory(num_envs, expert_labels)()
 
     def torch_generator(self, purpose, *index) -> torch.Generator:
         """A CPU torch generator on the run's stream for `purpose` (`bimanual.seeding`).
@@ -129,6 +138,9 @@ class Algorithm:
 
     def load_state_dict(self, state: dict) -> None:
         raise NotImplementedError
+
+    def close(self) -> None:
+        """Release what training holds (collector processes); called once at the end."""
 
 
 REGISTRY: dict[str, type[Algorithm]] = {}

@@ -35,7 +35,8 @@ class GaussianPolicy(nn.Module):
         self.log_std = nn.Parameter(torch.zeros(act_dim))
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
-        return torch.distributions.Normal(self.net(obs), self.log_std.exp().expand(obs.shape[0], -1))
+        mean = self.net(obs)
+        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
 
     def nll(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return -self.distribution(obs).log_prob(action).sum(-1).mean()

@@ -51,3 +51,48 @@ class MinMax(nn.Module):
     def inverse(self, y):
         span = (self.hi - self.lo).clamp_min(1e-6)
         return (y + 1) / 2 * span + self.lo
+
+
+class RunningNorm(nn.Module):
+    """(x - mean) / std with statistics accumulated over every batch seen (Chan et al.'s
+    parallel update of count, mean and M2): GAIL's observation, discriminator-input and
+    value-target standardisers. `fit` restarts from one batch (e.g. the expert data)."""
+
+    def __init__(self, dim: int, eps: float = 1e-6):
+        super().__init__()
+        self.eps = eps
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("m2", torch.zeros(dim, dtype=torch.float64))
+
+    @property
+    def std(self) -> torch.Tensor:
+        var = self.m2 / self.count.clamp_min(1.0)
+        return var.sqrt().clamp_min(self.eps).float()
+
+    def fit(self, x: torch.Tensor) -> "RunningNorm":
+        self.count.zero_()
+        self.mean.zero_()
+        self.m2.zero_()
+        return self.update(x)
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> "RunningNorm":
+        x = x.reshape(-1, self.mean.shape[0]).to(self.mean.device, torch.float64)
+        n = float(x.shape[0])
+        if n == 0:
+            return self
+        mean_b = x.mean(0)
+        m2_b = ((x - mean_b) ** 2).sum(0)
+        total = self.count + n
+        delta = mean_b - self.mean
+        self.mean += delta * n / total
+        self.m2 += m2_b + delta ** 2 * self.count * n / total
+        self.count.fill_(float(total))
+        return self
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean.float()) / self.std
+
+    def inverse(self, y: torch.Tensor) -> torch.Tensor:
+        return y * self.std + self.mean.float()

@@ -1,0 +1,3 @@
+iterations: 2
+rollouts_per_iteration: 2
+workers: 2
