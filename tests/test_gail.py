@@ -100,3 +100,50 @@ def test_learned_rewards_charge_only_the_diverged_step():
 def test_bad_gail_settings_fail_naming_the_key(key, value, msg):
     with pytest.raises(AlgoConfigError, match=msg):
         typed_config({"name": "gail", key: value})
+
+
+def _gail(demos, cfg, horizon=30, **over):
+    import functools
+
+    from helpers import context, make
+
+    from algorithms.bench import SyntheticDataset
+    from bimanual import make_env
+
+    def env_factory(n, expert_labels=False):
+        return functools.partial(make_env, cfg, num_envs=n, horizon=horizon, demos=demos,
+                                 expert_labels=expert_labels, progress=False)
+
+    settings = dict(iterations=2, rollouts_per_iteration=2, workers=1, policy_hidden=[32],
+                    vf_hidden=[16], disc_hidden=[16])
+    ctx = context(SyntheticDataset(n_eps=2, length=50), env_factory=env_factory,
+                  train_horizon=horizon)
+    return make("gail", dict(settings, **over), ctx)
+
+
+def test_gail_iteration_learns_and_resumes_exactly(demos, cfg):
+    import io
+
+    a = _gail(demos, cfg)
+    logs = []
+    a.ctx.log = lambda m, s: logs.append(m)
+    try:
+        a.train_until(1)
+        assert logs[0]["train/trpo_accepted"] == 1.0 and 0 < logs[0]["train/kl"] <= 0.01 * 1.01
+        assert logs[0]["collect/env_steps_per_s"] > 0
+        saved = io.BytesIO()
+        torch.save(a.state_dict(), saved)
+        saved.seek(0)
+        b = _gail(demos, cfg)
+        try:
+            b.load_state_dict(torch.load(saved, weights_only=False))
+            for algo in (a, b):
+                torch.manual_seed(0)
+                algo.train_until(2)
+            for m, n in ((a.actor, b.actor), (a.disc, b.disc), (a.value, b.value)):
+                assert all(torch.equal(p, q) for p, q in zip(m.state_dict().values(),
+                                                             n.state_dict().values()))
+        finally:
+            b.close()
+    finally:
+        a.close()
