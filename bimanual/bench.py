@@ -18,6 +18,8 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from bimanual.config import load_env_config
+
 TARGETS = {"env_ms_per_step": 0.5, "ratio_env_to_raw": 1.5, "reset_ms": 20.0,
            "controller_us_per_call": 60.0}
 
@@ -151,17 +153,70 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
     return out
 
 
+class _NoisyHold(torch.nn.Module):
+    """A collection policy: hold still plus small Gaussian velocity noise (keeps the physics
+    in the carrying phase, like an early GAIL policy)."""
+
+    def forward(self, obs):
+        a = torch.zeros(*obs.shape[:-1], 18)
+        a[..., [0, 3, 9, 12]] = 1.0
+        a[..., [6, 7, 8, 15, 16, 17]] = 0.01 * torch.randn(*obs.shape[:-1], 6)
+        return a
+
+
+def bench_collection(sims_per_process: int = 8, horizon: int = 400,
+                     processes: tuple[int, ...] = (1, 2), repeats: int = 2) -> dict:
+    """Env steps/s of TorchRL's `MultiSyncCollector` with 1 and 2 processes (one batched env
+    of `sims_per_process` simulations each), as GAIL collects; best of `repeats` batches."""
+    import functools
+
+    from tensordict.nn import TensorDictModule
+    from torchrl.collectors import MultiSyncCollector
+
+    from bimanual import make_env
+    from bimanual.demos import default_start_demos
+
+    cfg = load_env_config("zero_noise", ["num_start_states=2"])
+    demos = default_start_demos(cfg, progress=False)
+    factory = functools.partial(make_env, cfg, num_envs=sims_per_process, horizon=horizon,
+                                demos=demos, progress=False)
+    policy = TensorDictModule(_NoisyHold(), in_keys=["observation"], out_keys=["action"])
+    out = {}
+    for w in processes:
+        col = MultiSyncCollector([factory] * w, policy, frames_per_batch=w * sims_per_process * horizon,
+                                 total_frames=-1, reset_at_each_iter=True, cat_results="stack")
+        col.set_seed(0)
+        it = iter(col)
+        next(it)  # warm-up
+        best = 0.0
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            batch = next(it)
+            best = max(best, batch.numel() / (time.perf_counter() - t0))
+        col.shutdown()
+        out[f"collect_{w}proc_steps_per_s"] = best
+        out[f"collect_{w}proc_steps_per_s_per_process"] = best / w
+    if 1 in processes and 2 in processes:
+        out["collect_scaling_2_over_1"] = out["collect_2proc_steps_per_s"] / out["collect_1proc_steps_per_s"]
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default="outputs/bench/env.json")
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--no-collection", action="store_true", help="skip the 1-vs-2-process collection")
     args = p.parse_args(argv)
     res = bench_env(args.steps, args.repeats)
+    if not args.no_collection:
+        res.update(bench_collection())
     res = {k: round(v, 4) if isinstance(v, float) else v for k, v in res.items()}
     report = {"results": res, "targets": TARGETS,
-              "meets_targets": {k: res[k] <= v for k, v in TARGETS.items()},
+              "meets_targets": {k: res[k] <= v for k, v in TARGETS.items() if k in res},
               "machine": machine()}
+    if "collect_scaling_2_over_1" in res:
+        report["meets_targets"]["collect_scaling_2_over_1 >= 1.7"] = res["collect_scaling_2_over_1"] >= 1.7
     write_report(report, args.out)
 
 
