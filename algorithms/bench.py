@@ -23,7 +23,7 @@ os.environ.setdefault("TQDM_DISABLE", "1")
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TARGETS_MS_BATCH1 = {"bc": 0.2, "act": 2.0, "diffusion_ddpm100": 250.0, "diffusion_ddim10": 30.0,
-                     "dagger": 0.2}
+                     "dagger": 0.2, "ibc": 2000.0}  # IBC: 512 samples x 100 Langevin steps
 
 
 class SyntheticDataset:
@@ -89,6 +89,10 @@ def training_rate(name: str, device: torch.device, **over) -> float:
         t = _time(lambda: (algo.train_until(algo.step + 1), _sync(device)), min_time=2.0,
                   min_calls=1)
         return nb * cfg.batch_size / t
+    if name == "ibc":  # one step = the Langevin chains of its counter-examples + the update
+        t = _time(lambda: (algo.train_until(algo.step + 1), _sync(device)), min_time=2.0,
+                  min_calls=1)
+        return cfg.batch_size / t
     raise ValueError(name)
 
 
@@ -104,7 +108,8 @@ def main(argv=None):
         torch.set_num_threads(1)
     cases = {"bc": ("bc", {}), "act": ("act", {}),
              "diffusion_ddpm100": ("diffusion", {"inference": "ddpm"}),
-             "diffusion_ddim10": ("diffusion", {"inference": "ddim", "inference_steps": 10})}
+             "diffusion_ddim10": ("diffusion", {"inference": "ddim", "inference_steps": 10}),
+             "ibc": ("ibc", {})}
     only = set(args.only.split(",")) if args.only else None
     res = {}
     for label, (name, over) in cases.items():
@@ -113,7 +118,7 @@ def main(argv=None):
         res[label] = {f"ms_per_call_batch{b}": round(inference(name, device, b, **over), 4)
                       for b in (1, 10)}
         print(label, res[label], flush=True)
-    for name in ("bc", "act", "diffusion"):
+    for name in ("bc", "act", "diffusion", "ibc"):
         if only and name not in only:
             continue
         res.setdefault(name, {})["train_samples_per_s"] = round(training_rate(name, device), 1)
@@ -125,7 +130,8 @@ def main(argv=None):
                                 for k, v in TARGETS_MS_BATCH1.items()
                                 if k in res and "ms_per_call_batch1" in res[k]},
               "machine": machine(),
-              "note": "chunked policies: one call predicts a whole chunk (executed over 4 steps)"}
+              "note": "chunked policies: one call predicts a whole chunk (executed over 4 steps); "
+                      "IBC: one call is one decision (512 samples x 100 Langevin steps)"}
     write_report(report, args.out)
 
 

@@ -169,7 +169,7 @@ def test_budget_paper_is_the_typed_defaults():
 
     conf = Path(__file__).resolve().parents[1] / "conf"
     with initialize_config_dir(config_dir=str(conf), version_base=None):
-        for name in ("bc", "dagger", "act", "diffusion"):
+        for name in ("bc", "dagger", "act", "diffusion", "ibc", "gail"):
             composed = typed_config(compose(config_name="config", overrides=[f"algo={name}"]).algo)
             assert composed == algorithm_class(name).Config(), name
             assert dataclasses.asdict(composed) == dataclasses.asdict(algorithm_class(name).Config())

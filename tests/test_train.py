@@ -55,7 +55,7 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     return res
 
 
-@pytest.mark.parametrize("algo", ["bc", "dagger", "act", "diffusion"])
+@pytest.mark.parametrize("algo", ["bc", "dagger", "act", "diffusion", "ibc", "gail"])
 def test_smoke_run_of_each_algorithm(algo, data, tmp_path):
     r = train([f"algo={algo}", f"hydra.run.dir={tmp_path}/run"], data)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -1,0 +1,305 @@
+"""Implicit behavioural cloning (paper §III-C; ref §6.4).
+
+Energy model: E(o, a) is a scalar MLP over [o_{t-H+1}, ..., o_t, a] (H = `obs_history` = 2:
+[o_{t-1}, o_t], the first observation repeated at an episode's start). Its trunk is a dense
+projection to `width` followed by ResNet pre-activation blocks (x <- x + W2 act(W1 act(x)),
+dropout before each dense layer; `depth` dense layers in blocks of two, an odd last one
+alone), then a dense layer to the energy. Observations are z-scored, actions min-max
+normalised to [-1, 1], both with the training data's statistics (all of it; the reference
+used 5000 samples). The policy is argmin_a E(o, a); low energy = likely action.
+
+Langevin MCMC (ref §6.4), in normalised action space, inside the box [lo, hi] = the data's
+range widened by `uniform_margin` (5 %) of its width on each side, i.e. [-1.1, 1.1]:
+    a_0 ~ U(lo, hi)
+    step_k = (s_0 - s_N) (1 - k / (N - 1))^p + s_N          k = 0 .. N-1 (0.1 -> 1e-5, p = 2)
+    delta  = step_k (0.5 dE/da(o, a_k) + sigma n_k),   n_k ~ N(0, I)          (sigma = 1)
+    a_{k+1} = clip(a_k - clip(delta, -c, c), lo, hi)                          (c = 0.1)
+The gradient dE/da is taken afresh at every step and the chain is detached (no gradient flows
+through it to the network); during training the chain runs the network in eval mode (no
+dropout), as the reference's `training=False` chain. c is in the units where the data spans
+[-1, 1] (the reference's sampler scales it by the box's half-width, 1.1).
+
+Loss on a minibatch of B transitions, with K = `counter_examples` Langevin samples each
+(one chain of B*K samples, the observation repeated, one tensor):
+    InfoNCE   = -log softmax(-E(o, [a*, a~_1..a~_K]) / T)[0]      (the expert action a* first)
+    penalty   = mean over the 1 + K actions of max(0, |dE/da|_inf - margin)^2
+    loss      = InfoNCE + w * penalty
+As in the reference, the gradient penalty is taken on the final set of actions (the expert
+action with its counter-examples) and is differentiated with respect to the network weights
+(double backward). Adam, lr 1e-4 decayed continuously by 0.99 every 100 steps (TF's
+ExponentialDecay, here `ExponentialLR` with gamma = 0.99^(1/100) stepped per step).
+
+Inference: `inference_samples` (512) uniform samples per observation, `inference_langevin_steps`
+(100) Langevin steps with the same schedule and noise, then the lowest-energy sample (greedy).
+All rollouts' samples form one chain tensor (n * 512, act). Every random number comes from a
+CPU generator (training: `MINIBATCH`; acting: `POLICY_SAMPLING`, reseeded by `reset`) and is
+moved to the device, so a run samples the same on any device. Training is fp32
+(`precision=bf16` is not applied: the energy gradients drive the sampler).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import torch
+from torch import nn
+
+from algorithms.common.base import Algorithm, AlgoConfig, AlgoConfigError, register
+from algorithms.common.chunking import window_indices
+from algorithms.common.data import (buffer_state, load_buffer_state, sample_minibatches,
+                                    transition_buffer)
+from algorithms.common.networks import ACTIVATIONS, activation
+from algorithms.common.normalizers import MinMax, Normalizer
+from algorithms.common.policy import ActingPolicy
+from bimanual.seeding import Purpose
+
+
+@dataclass
+class IBCConfig(AlgoConfig):
+    name: str = "ibc"
+    iterations: int = 15_000          # gradient steps (ref: 150 iterations x 100 steps)
+    batch_size: int = 512
+    lr: float = 1.0e-4
+    lr_decay: float = 0.99            # lr x lr_decay every lr_decay_steps (continuous)
+    lr_decay_steps: int = 100
+    depth: int = 4                    # dense layers in the ResNet pre-activation trunk
+    width: int = 256
+    activation: str = "relu"
+    dropout: float = 0.0
+    obs_history: int = 2              # observations the energy sees: [o_{t-1}, o_t]
+    counter_examples: int = 32        # Langevin negatives per expert action
+    langevin_steps: int = 100         # chain length for the counter-examples
+    langevin_step_init: float = 0.1
+    langevin_step_final: float = 1.0e-5
+    langevin_power: float = 2.0       # polynomial decay of the step size
+    langevin_delta_clip: float = 0.1  # per-step clip of each action coordinate's move
+    langevin_noise: float = 1.0
+    uniform_margin: float = 0.05      # sampling box = data range +- this fraction of it
+    grad_penalty_weight: float = 1.0  # 0 disables the penalty
+    grad_penalty_margin: float = 1.0
+    inference_samples: int = 512
+    inference_langevin_steps: int = 100
+    temperature: float = 1.0          # InfoNCE softmax temperature
+    log_every: int = 100
+
+    def validate(self) -> None:
+        self.need_positive("iterations", "batch_size", "lr", "lr_decay_steps", "depth", "width",
+                           "obs_history", "counter_examples", "langevin_steps",
+                           "langevin_step_init", "langevin_step_final", "langevin_power",
+                           "langevin_delta_clip", "inference_samples",
+                           "inference_langevin_steps", "temperature", "log_every")
+        self.need_range("lr_decay", 0.0, 1.0, lo_open=True)
+        self.need_choice("activation", list(ACTIVATIONS))
+        self.need_range("dropout", 0.0, 1.0, hi_open=True)
+        for k in ("langevin_noise", "uniform_margin", "grad_penalty_weight", "grad_penalty_margin"):
+            if getattr(self, k) < 0:
+                raise AlgoConfigError(f"algo.{k}={getattr(self, k)} must be >= 0")
+        if self.langevin_step_final > self.langevin_step_init:
+            raise AlgoConfigError(
+                f"algo.langevin_step_final={self.langevin_step_final} must be <= "
+                f"algo.langevin_step_init={self.langevin_step_init} (the step size decays)")
+
+
+# --------------------------------------------------------------------------- energy model
+class ResNetPreActivation(nn.Module):
+    """Dense projection to `width`, then pre-activation residual blocks of two dense layers
+    (act -> dropout -> dense, twice; an odd `depth` ends with a one-layer block)."""
+
+    def __init__(self, in_dim: int, width: int, depth: int, act: str, dropout: float):
+        super().__init__()
+        self.project = nn.Linear(in_dim, width)
+        sizes = [2] * (depth // 2) + [1] * (depth % 2)
+        self.blocks = nn.ModuleList(
+            nn.Sequential(*[m for _ in range(n) for m in
+                            (activation(act)(), nn.Dropout(dropout), nn.Linear(width, width))])
+            for n in sizes)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = self.project(x)
+        for block in self.blocks:
+            x = x + block(x)
+        return x
+
+
+class EnergyMLP(nn.Module):
+    """E(obs_flat, action) -> (N,): the trunk over [obs_flat, action], then one scalar."""
+
+    def __init__(self, obs_in: int, act_dim: int, width: int, depth: int, act: str, dropout: float):
+        super().__init__()
+        self.trunk = ResNetPreActivation(obs_in + act_dim, width, depth, act, dropout)
+        self.energy = nn.Linear(width, 1)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.energy(self.trunk(torch.cat([obs, action], dim=-1))).squeeze(-1)
+
+
+# ----------------------------------------------------------------------------- sampling
+def step_sizes(cfg: IBCConfig, n: int) -> list[float]:
+    """The polynomially decayed schedule step_0 = init .. step_{n-1} = final."""
+    s0, s1, p = cfg.langevin_step_init, cfg.langevin_step_final, cfg.langevin_power
+    if n == 1:
+        return [s0]
+    return [(s0 - s1) * (1 - k / (n - 1)) ** p + s1 for k in range(n)]
+
+
+def langevin(energy: Callable[[torch.Tensor], torch.Tensor], actions: torch.Tensor,
+             cfg: IBCConfig, steps: int, lo: float, hi: float,
+             generator: torch.Generator) -> torch.Tensor:
+    """Run the Langevin chain of the module docstring on `actions` (N, act); `energy` maps
+    (N, act) -> (N,). Returns the detached final samples; noise is drawn on the CPU
+    `generator` and moved to the actions' device."""
+    a = actions.detach()
+    with torch.enable_grad():
+        for step in step_sizes(cfg, steps):
+            a.requires_grad_(True)
+            (grad,) = torch.autograd.grad(energy(a).sum(), a)
+            noise = torch.randn(a.shape, generator=generator).to(a.device)
+            delta = step * (0.5 * grad + cfg.langevin_noise * noise)
+            c = cfg.langevin_delta_clip
+            a = (a.detach() - delta.clamp(-c, c)).clamp(lo, hi)
+    return a
+
+
+def uniform(shape, lo: float, hi: float, generator: torch.Generator, device) -> torch.Tensor:
+    return (lo + (hi - lo) * torch.rand(shape, generator=generator)).to(device)
+
+
+class ObservationHistory:
+    """The last H observations of each rollout (the first one tiled at an episode's start)."""
+
+    def __init__(self, h: int):
+        self.h = h
+        self.reset()
+
+    def reset(self) -> None:
+        self.window: torch.Tensor | None = None
+
+    def __call__(self, obs: torch.Tensor) -> torch.Tensor:
+        """(n, obs) -> (n, H, obs), oldest first."""
+        if self.window is None:
+            self.window = obs.unsqueeze(1).repeat(1, self.h, 1)
+        else:
+            self.window = torch.cat([self.window[:, 1:], obs.unsqueeze(1)], dim=1)
+        return self.window
+
+
+# ---------------------------------------------------------------------------- algorithm
+@register
+class IBC(Algorithm):
+    name = "ibc"
+    Config = IBCConfig
+    unit = "steps"
+
+    def __init__(self, cfg: IBCConfig, ctx):
+        super().__init__(cfg, ctx)
+        data = ctx.dataset.data
+        obs, actions = data["observation"].float(), data["action"].float()
+        # training pairs: for transition t, o[t-H+1 .. t] within its episode (first repeated)
+        obs_idx, _ = window_indices(data["episode"], cfg.obs_history, 1)
+        self.obs_norm = Normalizer(ctx.obs_dim, "expertdata").fit(obs).to(self.device)
+        self.act_norm = MinMax(ctx.act_dim).fit(actions).to(self.device)
+        self.lo, self.hi = -1.0 - 2 * cfg.uniform_margin, 1.0 + 2 * cfg.uniform_margin
+        self.model = EnergyMLP(ctx.obs_dim * cfg.obs_history, ctx.act_dim, cfg.width, cfg.depth,
+                               cfg.activation, cfg.dropout).to(self.device)
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=cfg.lr)
+        self.lr_sched = torch.optim.lr_scheduler.ExponentialLR(
+            self.opt, gamma=cfg.lr_decay ** (1.0 / cfg.lr_decay_steps))
+        self.gen = ctx.torch_generator(Purpose.MINIBATCH)        # minibatches, training chains
+        self.sample_gen = ctx.torch_generator(Purpose.POLICY_SAMPLING)  # reseeded per episode set
+        self.buffer = transition_buffer({"obs_window": obs[obs_idx], "action": actions},
+                                        ["obs_window", "action"], self.gen, replacement=True)
+        self.history = ObservationHistory(cfg.obs_history)
+        self.total_steps = int(cfg.iterations)
+
+    # ------------------------------------------------------------------------- training
+    def features(self, obs_window: torch.Tensor) -> torch.Tensor:
+        """(n, H, obs) raw -> (n, H * obs) z-scored."""
+        return self.obs_norm(obs_window).flatten(1)
+
+    def chain(self, obs: torch.Tensor, k: int, steps: int, gen: torch.Generator) -> torch.Tensor:
+        """k Langevin samples per observation row of `obs` (n, D): (n, k, act), detached."""
+        n = obs.shape[0]
+        obs_rep = obs.repeat_interleave(k, 0)
+        init = uniform((n * k, self.ctx.act_dim), self.lo, self.hi, gen, self.device)
+        out = langevin(lambda a: self.model(obs_rep, a), init, self.cfg, steps, self.lo, self.hi,
+                       gen)
+        return out.view(n, k, -1)
+
+    def loss(self, obs: torch.Tensor, expert: torch.Tensor) -> dict[str, torch.Tensor]:
+        """InfoNCE + gradient penalty on normalised (B, D) observations, (B, act) actions."""
+        cfg = self.cfg
+        b, k = obs.shape[0], cfg.counter_examples
+        self.model.eval()
+        negatives = self.chain(obs, k, cfg.langevin_steps, self.gen)
+        self.model.train()
+        actions = torch.cat([expert.unsqueeze(1), negatives], 1).reshape(b * (1 + k), -1)
+        penalise = cfg.grad_penalty_weight > 0
+        actions.requires_grad_(penalise)
+        energy = self.model(obs.repeat_interleave(1 + k, 0), actions)
+        logits = -energy.view(b, 1 + k) / cfg.temperature
+        expert_first = torch.zeros(b, dtype=torch.long, device=obs.device)
+        nce = nn.functional.cross_entropy(logits, expert_first)
+        out = {"nce": nce, "loss": nce}
+        if penalise:
+            (grad,) = torch.autograd.grad(energy.sum(), actions, create_graph=True)
+            norms = grad.abs().amax(-1)
+            out["grad_norm"] = norms.detach().mean()
+            out["penalty"] = (norms - cfg.grad_penalty_margin).clamp_min(0).pow(2).mean()
+            out["loss"] = nce + cfg.grad_penalty_weight * out["penalty"]
+        return out
+
+    def train_until(self, step: int) -> None:
+        cfg = self.cfg
+        while self.step < step:
+            (batch,) = sample_minibatches(self.buffer, 1, cfg.batch_size, self.device)
+            terms = self.loss(self.features(batch["obs_window"]), self.act_norm(batch["action"]))
+            self.opt.zero_grad(set_to_none=True)
+            terms["loss"].backward()
+            self.opt.step()
+            self.lr_sched.step()
+            self.step += 1
+            self.ctx.progress(self.step)
+            if self.step % cfg.log_every == 0:
+                metrics = {f"train/{k}": float(v.detach()) for k, v in terms.items()}
+                metrics["train/lr"] = self.opt.param_groups[0]["lr"]
+                self.ctx.log(metrics, self.step)
+
+    # --------------------------------------------------------------------------- acting
+    @torch.no_grad()
+    def predict(self, obs_window: torch.Tensor) -> torch.Tensor:
+        """(n, H, obs) raw -> (n, act) raw: the lowest-energy sample of each row's chain."""
+        cfg = self.cfg
+        self.model.eval()
+        obs = self.features(obs_window)
+        samples = self.chain(obs, cfg.inference_samples, cfg.inference_langevin_steps,
+                             self.sample_gen)
+        n, k, _ = samples.shape
+        energy = self.model(obs.repeat_interleave(k, 0), samples.reshape(n * k, -1)).view(n, k)
+        best = samples[torch.arange(n, device=samples.device), energy.argmin(1)]
+        return self.act_norm.inverse(best)
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.predict(self.history(obs))
+
+    def reset_episodes(self, n: int, seed: int = 0) -> None:
+        self.sample_gen.manual_seed(seed)
+        self.history.reset()
+
+    def policy(self) -> ActingPolicy:
+        return ActingPolicy(self.act, self.device, reset=self.reset_episodes)
+
+    # ---------------------------------------------------------------------------- state
+    def state_dict(self) -> dict:
+        return {"step": self.step, "model": self.model.state_dict(), "opt": self.opt.state_dict(),
+                "lr_sched": self.lr_sched.state_dict(), "obs_norm": self.obs_norm.state_dict(),
+                "act_norm": self.act_norm.state_dict(),
+                "buffer": buffer_state(self.buffer, self.gen)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.step = state["step"]
+        self.model.load_state_dict(state["model"])
+        self.opt.load_state_dict(state["opt"])
+        self.lr_sched.load_state_dict(state["lr_sched"])
+        self.obs_norm.load_state_dict(state["obs_norm"])
+        self.act_norm.load_state_dict(state["act_norm"])
+        load_buffer_state(self.buffer, self.gen, state["buffer"])
