@@ -45,7 +45,7 @@ import torch
 from torch import nn
 
 from algorithms.common.base import Algorithm, AlgoConfig, AlgoConfigError, register
-from algorithms.common.chunking import window_indices
+from algorithms.common.chunking import ObservationHistory, window_indices
 from algorithms.common.data import (buffer_state, load_buffer_state, sample_minibatches,
                                     transition_buffer)
 from algorithms.common.networks import ACTIVATIONS, activation
@@ -162,25 +162,6 @@ def langevin(energy: Callable[[torch.Tensor], torch.Tensor], actions: torch.Tens
 
 def uniform(shape, lo: float, hi: float, generator: torch.Generator, device) -> torch.Tensor:
     return (lo + (hi - lo) * torch.rand(shape, generator=generator)).to(device)
-
-
-class ObservationHistory:
-    """The last H observations of each rollout (the first one tiled at an episode's start)."""
-
-    def __init__(self, h: int):
-        self.h = h
-        self.reset()
-
-    def reset(self) -> None:
-        self.window: torch.Tensor | None = None
-
-    def __call__(self, obs: torch.Tensor) -> torch.Tensor:
-        """(n, obs) -> (n, H, obs), oldest first."""
-        if self.window is None:
-            self.window = obs.unsqueeze(1).repeat(1, self.h, 1)
-        else:
-            self.window = torch.cat([self.window[:, 1:], obs.unsqueeze(1)], dim=1)
-        return self.window
 
 
 # ---------------------------------------------------------------------------- algorithm

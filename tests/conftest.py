@@ -8,7 +8,7 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-import torch  # noqa: E402,F401  (torch before MuJoCo's renderer)
+import torch  # noqa: E402  (torch before MuJoCo's renderer)
 
 from bimanual.config import EnvConfig, load_env_config  # noqa: E402
 
@@ -28,3 +28,13 @@ def demos(cfg):
 @pytest.fixture()
 def rng():
     return np.random.default_rng(0)
+
+
+@pytest.fixture()
+def one_thread():
+    """One torch thread and a fixed global seed for the duration of a training test."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    yield
+    torch.set_num_threads(n)

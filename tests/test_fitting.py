@@ -40,12 +40,8 @@ def _ctx(log=None):
 
 
 @pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    yield
-    torch.set_num_threads(n)
+def _one_thread(one_thread):
+    """Training tests run on one thread from a fixed global seed (see conftest)."""
 
 
 BC_CFG = dict(iterations=1500, batch_size=64, lr=1e-3, hidden=[64, 64], activation="tanh",

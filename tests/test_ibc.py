@@ -19,12 +19,8 @@ TINY = dict(iterations=4, batch_size=16, depth=2, width=32, counter_examples=4, 
 
 
 @pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    torch.manual_seed(0)
-    yield
-    torch.set_num_threads(n)
+def _one_thread(one_thread):
+    """Training tests run on one thread from a fixed global seed (see conftest)."""
 
 
 class EpisodesDataset:

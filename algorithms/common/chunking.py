@@ -38,6 +38,25 @@ def window_indices(episode: torch.Tensor, obs_horizon: int, pred_horizon: int):
     return torch.maximum(torch.minimum(obs_idx, hi), lo), torch.maximum(torch.minimum(act_idx, hi), lo)
 
 
+class ObservationHistory:
+    """The last H observations of each rollout (the first one tiled at an episode's start)."""
+
+    def __init__(self, h: int):
+        self.h = h
+        self.reset()
+
+    def reset(self) -> None:
+        self.window: torch.Tensor | None = None
+
+    def __call__(self, obs: torch.Tensor) -> torch.Tensor:
+        """(n, obs) -> (n, H, obs), oldest first."""
+        if self.window is None:
+            self.window = obs.unsqueeze(1).repeat(1, self.h, 1)
+        else:
+            self.window = torch.cat([self.window[:, 1:], obs.unsqueeze(1)], dim=1)
+        return self.window
+
+
 class ChunkExecutor:
     """Runs a chunk predictor in closed loop for a batch of rollouts, on tensors.
 
@@ -56,21 +75,14 @@ class ChunkExecutor:
         self.reset(0)
 
     def reset(self, n: int) -> None:
-        self.history: torch.Tensor | None = None
+        self.history = ObservationHistory(self.h)
         self.queue: list[torch.Tensor] = []
         self.n = n
         self.t = 0
         self.past: list[tuple[int, torch.Tensor]] = []  # (step made, chunk) for ensembling
 
-    def _window(self, obs: torch.Tensor) -> torch.Tensor:
-        if self.history is None:
-            self.history = obs.unsqueeze(1).repeat(1, self.h, 1)
-        else:
-            self.history = torch.cat([self.history[:, 1:], obs.unsqueeze(1)], dim=1)
-        return self.history
-
     def __call__(self, obs: torch.Tensor) -> torch.Tensor:
-        window = self._window(obs)
+        window = self.history(obs)
         if self.ensemble:
             chunk = self.predict(window)
             self.calls += 1
