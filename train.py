@@ -191,10 +191,12 @@ class Loggers:
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
              "unstable_episodes", "invalid_rotations", "singular_steps")
+ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
 
 
-def describe(evaluation: dict) -> dict:
-    return {k: evaluation[k] for k in EVAL_KEYS}
+def describe(evaluation: dict, per_rollout: bool = False) -> dict:
+    keys = EVAL_KEYS + (ROLLOUT_KEYS if per_rollout else ())
+    return {k: evaluation[k] for k in keys}
 
 
 # ----------------------------------------------------------------------------------- run
@@ -272,11 +274,15 @@ def run(cfg: DictConfig) -> float:
             bar.end_eval(ev["wall_s"])
             ev["step"] = target
             samples = ev.pop("samples", None)
+            ev["eval_index"] = k
             best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
-            if samples is not None and ev["return_mean"] > best_so_far:
-                tmp = run_dir / f".best_rollouts.tmp-{os.getpid()}.npz"
-                np.savez(tmp, step=target, **samples)
-                os.replace(tmp, run_dir / "best_rollouts.npz")
+            if ev["return_mean"] > best_so_far:  # the policy behind the number tables report
+                checkpoint.save({"algorithm": cfg.algo.name, "acting": algo.acting_state_dict(),
+                                 "evaluation": ev}, run_dir / "best.pt")
+                if samples is not None:
+                    tmp = run_dir / f".best_rollouts.tmp-{os.getpid()}.npz"
+                    np.savez(tmp, step=target, **samples)
+                    os.replace(tmp, run_dir / "best_rollouts.npz")
             evaluations.append(ev)
             logger({f"eval/{m}": ev[m] for m in ("return_mean", "return_se", "success_rate",
                                                   "env_steps", "unstable_episodes")}, target)
@@ -294,7 +300,7 @@ def run(cfg: DictConfig) -> float:
         "seed": seed, "budget": budget, "eval_starts": str(cfg.eval.starts),
         "device": str(device), "precision": str(cfg.precision),
         "evaluations": [describe(e) for e in evaluations],
-        "best": describe(best), "train_wall_s": train_wall,
+        "best": describe(best, per_rollout=True), "train_wall_s": train_wall,
         "rollouts": int(cfg.eval.rollouts), "horizon": int(cfg.eval.horizon),
         "unstable_episodes": sum(e["unstable_episodes"] for e in evaluations),
         "dataset": str(dataset.folder),

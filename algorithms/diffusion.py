@@ -191,6 +191,14 @@ class DiffusionPolicy(ChunkedImitator):
             x = self.infer_sched.step(eps, t, x, generator=self.sample_gen).prev_sample
         return x
 
+    def acting_state_dict(self) -> dict:  # the EMA weights are what acts
+        return dict(super().acting_state_dict(), ema=self.ema.state_dict())
+
+    def load_acting_state_dict(self, state: dict) -> None:
+        super().load_acting_state_dict(state)
+        self.ema.load_state_dict(state["ema"])
+        self.ema.to(self.device)
+
     def state_dict(self) -> dict:
         return dict(super().state_dict(), ema=self.ema.state_dict(), lr_sched=self.lr_sched.state_dict())
 

@@ -342,6 +342,9 @@ class GAIL(Algorithm):
                             reset=lambda n, seed: self.sample_gen.manual_seed(seed))
 
     # ---------------------------------------------------------------------- state
+    def acting_modules(self) -> dict:
+        return {"actor": self.actor}
+
     def state_dict(self) -> dict:
         return {"step": self.step, "actor": self.actor.state_dict(),
                 "value": self.value.state_dict(), "disc": self.disc.state_dict(),

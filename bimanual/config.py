@@ -357,12 +357,25 @@ def load_env_config(name: str = "zero_noise", overrides: list[str] | None = None
 
     # a primary config inside a group lands under the group's package: prefix overrides with it
     ov = [o if o.startswith(("env.", "+env.", "~env.")) else f"env.{o}" for o in overrides or []]
+    from hydra.errors import MissingConfigException
+
     try:
-        if GlobalHydra.instance().is_initialized():
+        gh = GlobalHydra.instance()
+        try:
+            if not gh.is_initialized():
+                raise MissingConfigException("no Hydra app", f"env/{name}")
             cfg = compose(config_name=f"env/{name}", overrides=ov)
-        else:
-            with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-                cfg = compose(config_name=f"env/{name}", overrides=ov)
+        except MissingConfigException:
+            # no app, or an app whose search path lacks conf/ (evaluate.py): compose from
+            # conf/ on its own and give the app its Hydra back
+            saved = gh.hydra if gh.is_initialized() else None
+            gh.clear()
+            try:
+                with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+                    cfg = compose(config_name=f"env/{name}", overrides=ov)
+            finally:
+                if saved is not None:
+                    GlobalHydra.instance().initialize(saved)
     except Exception as err:  # hydra's composition errors name the bad override
         raise ValueError(f"bad environment override in {overrides}: {err}") from err
     return validate_env_config(cfg.env)

@@ -51,15 +51,30 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert res["best"]["return_mean"] == max(e["return_mean"] for e in res["evaluations"])
     assert res["train_wall_s"] > 0
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "best_rollouts.npz").exists()
+    assert (run_dir / "best.pt").exists()
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
     return res
 
 
+def evaluate(args, timeout=300):
+    cmd = [sys.executable, str(ROOT / "evaluate.py"), *args]
+    env = dict(os.environ, WANDB_MODE="disabled", MUJOCO_GL="egl")
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+
+
 @pytest.mark.parametrize("algo", ["bc", "dagger", "act", "diffusion", "ibc", "gail"])
-def test_smoke_run_of_each_algorithm(algo, data, tmp_path):
+def test_smoke_run_of_each_algorithm_and_its_exact_reevaluation(algo, data, tmp_path):
     r = train([f"algo={algo}", f"hydra.run.dir={tmp_path}/run"], data)
     assert r.returncode == 0, r.stdout + r.stderr
-    check_results(tmp_path / "run", algo)
+    res = check_results(tmp_path / "run", algo)
+    before = sorted(p.name for p in (tmp_path / "run").iterdir())
+    e = evaluate([f"run={tmp_path}/run"])
+    assert e.returncode == 0, e.stdout + e.stderr
+    out = json.loads((tmp_path / "run" / "eval" / "best_zero_noise_train_r2_s0.json").read_text())
+    assert out["reproduces_stored"] is True
+    for key in ("returns", "lengths", "successes"):  # rollout for rollout
+        assert out["evaluation"][key] == res["best"][key], key
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == sorted(before + ["eval"])
 
 
 def test_finished_run_is_never_overwritten(data, tmp_path):
@@ -180,3 +195,34 @@ def test_a_checkpoint_is_resumed_only_by_its_own_settings(warm, tmp_path):
     assert other.returncode != 0 and "differs in: algo" in other.stderr
     assert (tmp_path / "run" / "checkpoint.pt").read_bytes() == ckpt  # untouched
     assert train(args, warm).returncode == 0  # its own settings resume it
+
+
+def test_reevaluation_elsewhere_and_bad_input(warm, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    assert train(["algo=bc", f"hydra.run.dir={run}"], warm).returncode == 0
+    e = evaluate([f"run={run}", "ckpt=last", "rollouts=3", "env=high_noise", "name=transfer"])
+    assert e.returncode == 0, e.stdout + e.stderr
+    out = json.loads((run / "eval" / "transfer.json").read_text())
+    assert out["env"] == "high_noise" and out["trained_env"] == "zero_noise"
+    assert len(out["evaluation"]["returns"]) == 3 and out["same_settings_as_stored"] is False
+    # bad input: an error naming the file, nothing in the run directory changes
+    snapshot = {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}
+    for args, msg in ((["run=" + str(tmp_path / "none")], "config.yaml does not exist"),
+                      ([f"run={run}", "ckpt=middle"], "valid: best, last")):
+        bad = evaluate(args)
+        assert bad.returncode != 0 and msg in bad.stderr, bad.stderr
+    other = tmp_path / "other"
+    shutil.copytree(run, other)
+    (other / "best.pt").write_bytes(b"not a checkpoint")
+    bad = evaluate([f"run={other}"])
+    assert bad.returncode != 0 and "best.pt cannot be read" in bad.stderr
+    (other / "checkpoint.pt").unlink()
+    bad = evaluate([f"run={other}", "ckpt=last"])
+    assert bad.returncode != 0 and "checkpoint.pt does not exist" in bad.stderr
+    (other / "config.yaml").write_text((run / "config.yaml").read_text().replace("name: bc", "name: act", 1))
+    shutil.copy(run / "best.pt", other / "best.pt")
+    bad = evaluate([f"run={other}"])
+    assert bad.returncode != 0 and "holds a 'bc' policy" in bad.stderr
+    assert snapshot == {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}

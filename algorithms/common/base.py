@@ -139,6 +139,19 @@ class Algorithm:
     def load_state_dict(self, state: dict) -> None:
         raise NotImplementedError
 
+    def acting_modules(self) -> dict:
+        """name -> module: everything the acting policy reads (weights, normalisers), no
+        optimiser or buffer state. `best.pt` and `evaluate.py` go through these."""
+        raise NotImplementedError
+
+    def acting_state_dict(self) -> dict:
+        return {"step": self.step, **{k: m.state_dict() for k, m in self.acting_modules().items()}}
+
+    def load_acting_state_dict(self, state: dict) -> None:
+        self.step = state["step"]
+        for k, m in self.acting_modules().items():
+            m.load_state_dict(state[k])
+
     def close(self) -> None:
         """Release what training holds (collector processes); called once at the end."""
 

@@ -116,6 +116,9 @@ class ChunkedImitator(Algorithm):
         return ActingPolicy(self.executor, self.device, reset=self.reset_episodes)
 
     # ---------------------------------------------------------------------- state
+    def acting_modules(self) -> dict:
+        return {"model": self.model, "obs_norm": self.obs_norm, "act_norm": self.act_norm}
+
     def state_dict(self) -> dict:
         return {"step": self.step, "model": self.model.state_dict(), "opt": self.opt.state_dict(),
                 "obs_norm": self.obs_norm.state_dict(), "act_norm": self.act_norm.state_dict(),

@@ -73,6 +73,7 @@ def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True, on_ste
         "singular_steps": int(after["singular_steps"] - before["singular_steps"]),
         "returns": returns.tolist(),
         "lengths": lengths.tolist(),
+        "successes": success.tolist(),
     }
     if keep_samples:
         res["samples"] = {"observation": torch.cat(obs_log).numpy(),

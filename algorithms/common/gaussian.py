@@ -66,6 +66,9 @@ class GaussianImitator(Algorithm):
         return ActingPolicy(lambda obs: self.sample_action(obs, self.sample_gen), self.device,
                             reset=lambda n, seed: self.sample_gen.manual_seed(seed))
 
+    def acting_modules(self) -> dict:
+        return {"policy": self.net, "norm": self.norm}
+
     def state_dict(self) -> dict:
         return {"step": self.step, "policy": self.net.state_dict(), "norm": self.norm.state_dict(),
                 "opt": self.opt.state_dict(), "gen": self.gen.get_state()}

@@ -1,0 +1,23 @@
+# Its own config directory (so that `env=` is a plain value, not train.py's env group).
+# `python evaluate.py run=<run dir> [ckpt=best|last] [rollouts=N] [seed=S] [env=<level>]
+#  [eval.starts=train|val] [device=...] [name=...]`: evaluate a saved policy of a run again.
+defaults:
+  - override hydra/job_logging: stdout
+  - _self_
+
+run: ???          # a run directory of train.py (holds config.yaml and best.pt / checkpoint.pt)
+ckpt: best        # best: the policy of the best evaluation (best.pt) | last: checkpoint.pt
+rollouts: null    # null: the run's eval.rollouts
+seed: null        # null: the run's seed (then the best evaluation is reproduced exactly)
+env: null         # null: the run's noise level; or another level (robustness transfer)
+device: auto
+name: null        # file name under <run>/eval/; null: from the settings
+eval:
+  starts: null    # null: the run's eval.starts | train | val
+
+hydra:
+  output_subdir: null
+  run:
+    dir: .
+  job:
+    chdir: false

@@ -1,0 +1,134 @@
+"""Evaluate a saved policy of a training run again, exactly, in any environment.
+
+    python evaluate.py run=outputs/runs/bc/zero_noise/paper/demos200_seed0          # best.pt
+    python evaluate.py run=<run dir> ckpt=last rollouts=100                          # tighter CI
+    python evaluate.py run=<run dir> env=high_noise                                  # transfer
+    python evaluate.py run=<run dir> eval.starts=val seed=7 device=cpu
+
+The algorithm's acting policy is rebuilt from the run's own `config.yaml` and the checkpoint
+(`best.pt`: the policy of the best evaluation, the number every table reports;
+`checkpoint.pt`: the last one) and evaluated with `train.py`'s batched protocol. Evaluation k
+of seed S always draws from the streams (S, EVALUATION, k) and (S, POLICY_SAMPLING, k), so with
+the run's seed, starts, level and rollout count the stored evaluation is reproduced rollout for
+rollout; more rollouts keep the first ones and add others. The result goes to
+`<run>/eval/<name>.json`; nothing else in the run directory is written.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("WANDB_MODE", "offline")
+
+import bimanual  # noqa: E402,F401  (torch and torchrl before MuJoCo's renderer)
+import hydra  # noqa: E402
+import torch  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from algorithms.common import base, checkpoint  # noqa: E402
+from algorithms.common.evaluation import run_evaluation  # noqa: E402
+from bimanual import seeding  # noqa: E402
+from bimanual.seeding import Purpose  # noqa: E402
+from train import (EVAL_STARTS, ConfigError, describe, load_expert_data, resolve_device,  # noqa: E402
+                   start_demos)
+
+CKPTS = {"best": "best.pt", "last": "checkpoint.pt"}
+
+
+def load_run(run_dir: Path, ckpt: str):
+    """(run config, acting state, stored evaluation) or a ConfigError naming the file."""
+    if ckpt not in CKPTS:
+        raise ConfigError(f"ckpt={ckpt!r}; valid: {', '.join(CKPTS)}")
+    cfg_path, ckpt_path = run_dir / "config.yaml", run_dir / CKPTS[ckpt]
+    if not cfg_path.exists():
+        raise ConfigError(f"{cfg_path} does not exist: run=<dir> must be a run directory of train.py")
+    if not ckpt_path.exists():
+        raise ConfigError(f"{ckpt_path} does not exist: this run has no {ckpt!r} checkpoint yet "
+                          f"(best.pt is written at its first evaluation)")
+    run_cfg = OmegaConf.load(cfg_path)
+    try:
+        state = checkpoint.load(ckpt_path)
+    except Exception as err:  # noqa: BLE001 - any unreadable file is the same problem
+        raise ConfigError(f"{ckpt_path} cannot be read ({type(err).__name__}: {err})") from err
+    if ckpt == "best":
+        if state.get("algorithm") != run_cfg.algo.name:
+            raise ConfigError(f"{ckpt_path} holds a {state.get('algorithm')!r} policy but "
+                              f"{cfg_path} trains {run_cfg.algo.name!r}")
+        return run_cfg, ckpt_path, state["acting"], state["evaluation"]
+    return run_cfg, ckpt_path, state["algo"], state["evaluations"][-1]
+
+
+def evaluate(cfg: DictConfig) -> dict:
+    from bimanual import make_env
+    from bimanual.config import load_env_config, validate_env_config
+
+    run_dir = Path(str(cfg.run))
+    run_cfg, ckpt_path, acting, stored = load_run(run_dir, str(cfg.ckpt))
+    starts = str(cfg.eval.starts or run_cfg.eval.starts)
+    if starts not in EVAL_STARTS:
+        raise ConfigError(f"eval.starts={starts!r}; valid: {', '.join(EVAL_STARTS)}")
+    if cfg.rollouts is not None and int(cfg.rollouts) < 1:
+        raise ConfigError(f"rollouts={cfg.rollouts} must be >= 1")
+    device = resolve_device(str(cfg.device))
+    if device.type == "cpu":
+        torch.set_num_threads(int(run_cfg.threads))
+    train_env_cfg = validate_env_config(run_cfg.env)
+    eval_env_cfg = train_env_cfg if cfg.env is None else load_env_config(str(cfg.env))
+    dataset = load_expert_data(run_cfg, train_env_cfg)  # what the algorithm was built on
+    demos = start_demos(run_cfg, train_env_cfg, dataset, starts)  # shared by all noise levels
+    rollouts = int(cfg.rollouts or run_cfg.eval.rollouts)
+    env = make_env(eval_env_cfg, num_envs=rollouts, horizon=int(run_cfg.eval.horizon), demos=demos,
+                   progress=False)
+    ctx = base.Context(dataset=dataset, obs_dim=env.observation_spec["observation"].shape[-1],
+                       act_dim=env.action_spec.shape[-1], seed=int(run_cfg.seed), device=device,
+                       precision=str(run_cfg.get("precision", "32")),
+                       train_horizon=int(run_cfg.eval.train_horizon))
+    algo = base.build(base.typed_config(run_cfg.algo), ctx)
+    try:
+        algo.load_acting_state_dict(acting)
+    except (RuntimeError, KeyError, ValueError) as err:
+        raise ConfigError(f"{ckpt_path} does not fit the {algo.name} policy that {run_dir}/config.yaml "
+                          f"builds (another algorithm or code version?): {err}") from err
+    seed = int(run_cfg.seed if cfg.seed is None else cfg.seed)
+    k = int(stored.get("eval_index", 0))
+    env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
+    ev = run_evaluation(env, algo.policy(), seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
+                        keep_samples=False)
+    ev.update(step=algo.step, eval_index=k)
+    same = (seed == int(run_cfg.seed) and starts == str(run_cfg.eval.starts)
+            and eval_env_cfg.name == train_env_cfg.name and rollouts == int(run_cfg.eval.rollouts))
+    result = {"run": str(run_dir), "ckpt": str(cfg.ckpt), "algorithm": algo.name,
+              "trained_env": train_env_cfg.name, "env": eval_env_cfg.name, "eval_starts": starts,
+              "rollouts": rollouts, "seed": seed, "device": str(device),
+              "evaluation": describe(ev, per_rollout=True),
+              "stored_evaluation": {k_: stored.get(k_) for k_ in ("step", "return_mean", "success_rate")},
+              "same_settings_as_stored": same}
+    if same:
+        result["reproduces_stored"] = (ev["returns"] == stored.get("returns")
+                                       and ev["lengths"] == stored.get("lengths"))
+    name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts}_r{rollouts}_s{seed}"
+    out = run_dir / "eval" / f"{name}.json"
+    out.parent.mkdir(exist_ok=True)
+    tmp = out.with_suffix(f".tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(result, indent=1))
+    os.replace(tmp, out)
+    print(f"{out}: return {ev['return_mean']:.2f} +- {ev['return_se']:.2f}, success "
+          f"{100 * ev['success_rate']:.0f}%" + (f", reproduces the stored evaluation: "
+                                                 f"{result['reproduces_stored']}" if same else ""))
+    return result
+
+
+@hydra.main(config_path="conf/evaluate", config_name="config", version_base=None)
+def main(cfg: DictConfig) -> float:
+    try:
+        return float(evaluate(cfg)["evaluation"]["return_mean"])
+    except ValueError as err:  # ConfigError, DatasetError: a clear message, nothing written
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
