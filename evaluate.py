@@ -61,29 +61,21 @@ def load_run(run_dir: Path, ckpt: str):
     return run_cfg, ckpt_path, state["algo"], state["evaluations"][-1]
 
 
-def evaluate(cfg: DictConfig) -> dict:
-    from bimanual import make_env
-    from bimanual.config import load_env_config, validate_env_config
+def restore_policy(run_dir: Path, ckpt: str = "best", device: str = "cpu"):
+    """The one way to get a trained policy back (evaluation, videos, analyses): the
+    algorithm rebuilt from the run's config with the checkpoint's acting state loaded.
+    Returns (algorithm, run config, the training env config, dataset, stored evaluation)."""
+    from bimanual.config import validate_env_config
 
-    run_dir = Path(str(cfg.run))
-    run_cfg, ckpt_path, acting, stored = load_run(run_dir, str(cfg.ckpt))
-    starts = str(cfg.eval.starts or run_cfg.eval.starts)
-    if starts not in EVAL_STARTS:
-        raise ConfigError(f"eval.starts={starts!r}; valid: {', '.join(EVAL_STARTS)}")
-    if cfg.rollouts is not None and int(cfg.rollouts) < 1:
-        raise ConfigError(f"rollouts={cfg.rollouts} must be >= 1")
-    device = resolve_device(str(cfg.device))
-    if device.type == "cpu":
+    run_cfg, ckpt_path, acting, stored = load_run(run_dir, ckpt)
+    dev = resolve_device(device)
+    if dev.type == "cpu":
         torch.set_num_threads(int(run_cfg.threads))
     train_env_cfg = validate_env_config(run_cfg.env)
-    eval_env_cfg = train_env_cfg if cfg.env is None else load_env_config(str(cfg.env))
     dataset = load_expert_data(run_cfg, train_env_cfg)  # what the algorithm was built on
-    demos = start_demos(run_cfg, train_env_cfg, dataset, starts)  # shared by all noise levels
-    rollouts = int(cfg.rollouts or run_cfg.eval.rollouts)
-    env = make_env(eval_env_cfg, num_envs=rollouts, horizon=int(run_cfg.eval.horizon), demos=demos,
-                   progress=False)
-    ctx = base.Context(dataset=dataset, obs_dim=env.observation_spec["observation"].shape[-1],
-                       act_dim=env.action_spec.shape[-1], seed=int(run_cfg.seed), device=device,
+    data = dataset.data
+    ctx = base.Context(dataset=dataset, obs_dim=data["observation"].shape[-1],
+                       act_dim=data["action"].shape[-1], seed=int(run_cfg.seed), device=dev,
                        precision=str(run_cfg.get("precision", "32")),
                        train_horizon=int(run_cfg.eval.train_horizon))
     algo = base.build(base.typed_config(run_cfg.algo), ctx)
@@ -92,6 +84,27 @@ def evaluate(cfg: DictConfig) -> dict:
     except (RuntimeError, KeyError, ValueError) as err:
         raise ConfigError(f"{ckpt_path} does not fit the {algo.name} policy that {run_dir}/config.yaml "
                           f"builds (another algorithm or code version?): {err}") from err
+    return algo, run_cfg, train_env_cfg, dataset, stored
+
+
+def evaluate(cfg: DictConfig) -> dict:
+    from bimanual import make_env
+    from bimanual.config import load_env_config
+
+    run_dir = Path(str(cfg.run))
+    if cfg.rollouts is not None and int(cfg.rollouts) < 1:
+        raise ConfigError(f"rollouts={cfg.rollouts} must be >= 1")
+    if cfg.eval.starts is not None and str(cfg.eval.starts) not in EVAL_STARTS:
+        raise ConfigError(f"eval.starts={cfg.eval.starts!r}; valid: {', '.join(EVAL_STARTS)}")
+    algo, run_cfg, train_env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt),
+                                                                   str(cfg.device))
+    starts = str(cfg.eval.starts or run_cfg.eval.starts)
+    eval_env_cfg = train_env_cfg if cfg.env is None else load_env_config(str(cfg.env))
+    demos = start_demos(run_cfg, train_env_cfg, dataset, starts)  # shared by all noise levels
+    rollouts = int(cfg.rollouts or run_cfg.eval.rollouts)
+    env = make_env(eval_env_cfg, num_envs=rollouts, horizon=int(run_cfg.eval.horizon), demos=demos,
+                   progress=False)
+    device = algo.device
     seed = int(run_cfg.seed if cfg.seed is None else cfg.seed)
     k = int(stored.get("eval_index", 0))
     env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
