@@ -81,9 +81,10 @@ def test_a_killed_holder_never_blocks(tmp_path):
     holder.wait()
     assert (folder.parent / ".train.lock").exists()  # the file stays; the OS lock is gone
     t0 = time.perf_counter()
-    with generation_lock(folder, 2):
-        pass
-    assert time.perf_counter() - t0 < 1.0
+    with generation_lock(folder, 2) as held:
+        assert held.lock.is_locked  # acquired at once, not after a timeout
+        waited = time.perf_counter() - t0
+    assert waited < 1.0 and not held.lock.is_locked
 
 
 def test_a_generation_killed_midway_leaves_no_dataset(tmp_path):
