@@ -43,8 +43,20 @@ from algorithms.common.evaluation import evaluation_steps, run_evaluation  # noq
 from algorithms.common.progress import RunProgress  # noqa: E402
 from bimanual import seeding  # noqa: E402
 from bimanual.seeding import Purpose  # noqa: E402
+from sweeps import sensitivity  # noqa: E402
 
 OmegaConf.register_new_resolver("suffix", lambda s: f"_{s}" if s else "", replace=True)
+
+
+def protocol_demos(algo: str, counts: str) -> str:
+    """The demo counts a protocol sweeps for `algo`: all of `counts`, or only the largest for
+    an algorithm taught by an oracle (its runs are replicated across counts at analysis)."""
+    if base.algorithm_class(algo).learns_from_demos:
+        return counts
+    return str(max(int(c) for c in str(counts).split(",")))
+
+
+OmegaConf.register_new_resolver("protocol_demos", protocol_demos, replace=True)
 log = logging.getLogger("train")
 
 
@@ -190,7 +202,7 @@ class Loggers:
 
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
-             "unstable_episodes", "invalid_rotations", "singular_steps")
+             "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps")
 ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
 
 
@@ -204,6 +216,7 @@ def run(cfg: DictConfig) -> float:
     from bimanual import make_env
     from bimanual.config import validate_env_config
 
+    perturbation = sensitivity.apply_row(cfg)  # a sensitivity design row, before anything reads algo
     algo_cfg = check_config(cfg)
     hydra_cfg = HydraConfig.get()
     budget = hydra_cfg.runtime.choices.get("budget")
@@ -273,6 +286,7 @@ def run(cfg: DictConfig) -> float:
                                 keep_samples=bool(cfg.eval.save_best_rollouts), on_step=bar.eval_step)
             bar.end_eval(ev["wall_s"])
             ev["step"] = target
+            ev["train_wall_s"] = train_wall  # training time spent to reach this policy
             samples = ev.pop("samples", None)
             ev["eval_index"] = k
             best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
@@ -304,6 +318,10 @@ def run(cfg: DictConfig) -> float:
         "rollouts": int(cfg.eval.rollouts), "horizon": int(cfg.eval.horizon),
         "unstable_episodes": sum(e["unstable_episodes"] for e in evaluations),
         "dataset": str(dataset.folder),
+        "experiment": hydra_cfg.runtime.choices.get("experiment"),
+        "overrides": list(hydra_cfg.overrides.task),
+        "study": cfg.get("study"), "trial": cfg.get("trial"),
+        "sensitivity": perturbation,
     }
     tmp = run_dir / f".results.tmp-{os.getpid()}.json"
     tmp.write_text(json.dumps(results, indent=1))

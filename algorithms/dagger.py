@@ -71,6 +71,7 @@ class DAgger(GaussianImitator):
     name = "dagger"
     Config = DAggerConfig
     unit = "rounds"
+    learns_from_demos = False  # labels come from the expert oracle on visited states
 
     def __init__(self, cfg: DAggerConfig, ctx):
         super().__init__(cfg, ctx)

@@ -17,6 +17,8 @@ device: auto      # auto (CUDA when available) | cpu | cuda | cuda:N; the simula
 precision: "32"   # 32 | bf16 (autocast in ACT/Diffusion training)
 progress: true    # one progress bar for the whole run, with its ETA
 run_tag: ""       # optional label; part of the run directory
+study: null       # set by hparams_search=<algo>: the Optuna study this run is a trial of
+trial: null       # set by the Optuna sweeper: the trial's number in its study
 
 data:
   root: data/datasets

@@ -116,6 +116,7 @@ class Algorithm:
     name = "base"
     Config: type[AlgoConfig] = AlgoConfig
     unit = "steps"      # the unit of `total_steps` (iterations, rounds, epochs)
+    learns_from_demos = True  # False: an oracle teaches it (DAgger); the demo count is moot
     total_steps: int
 
     def __init__(self, cfg: AlgoConfig, ctx: Context):

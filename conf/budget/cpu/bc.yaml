@@ -1,1 +1,1 @@
-iterations: 100000     # cuts nothing: the paper's budget fits one core (~15-19 min)
+iterations: 30000      # 30 % of the paper's 100 000 steps (~4 min on one core, evaluations ~2 min)
