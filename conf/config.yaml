@@ -1,14 +1,16 @@
 # `python train.py [algo=<name>] [env=<level>] [budget=paper|cpu|smoke] [demos=N] [seed=S] ...`
-# Precedence: algo/<name>.yaml (hyperparameters) < budget/<budget>/<name>.yaml (training
-# length) < experiment < anything on the command line.
+# Precedence: algo/<name>.yaml (hyperparameters) < tuned/<study>.yaml (searched ones) <
+# budget/<budget>/<name>.yaml (training length) < experiment < anything on the command line.
 defaults:
   - env: zero_noise
   - algo: bc
+  - tuned: null          # tuned=<study>: a best set from sweeps.hp_analysis (conf/tuned/)
   - budget: paper
   - budget@algo: ${budget}/${algo}
   - logger: default
   - _self_
   - experiment: null
+  - hparams_search: null   # hparams_search=<algo>: an Optuna study over the paper's grid (-m)
 
 demos: 200        # expert episodes to train on: the first N of the dataset (50/100/200)
 seed: 0

@@ -2,11 +2,31 @@
 view of an algorithm's acting TensorDict module."""
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import torch
 from tensordict import TensorDict
 
 from algorithms.common.base import Context, build
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def train(args, data, timeout=300, wait=True):
+    """`train.py experiment=smoke` with its data under `data`; Hydra flags (`-m`) go first."""
+    flags = [a for a in args if a.startswith("-")]
+    cmd = [sys.executable, str(ROOT / "train.py"), *flags, "experiment=smoke",
+           f"data.root={data}/ds", f"data.originals={data}/orig",
+           *[a for a in args if not a.startswith("-")]]
+    env = dict(os.environ, WANDB_MODE="disabled", MUJOCO_GL="egl")
+    if not wait:
+        return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def context(dataset, log=None, seed=0, **kw) -> Context:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT, train
 
 
 @pytest.fixture(scope="module")
@@ -23,18 +23,6 @@ def warm(data, tmp_path_factory):
     r = train(["algo=bc", f"hydra.run.dir={tmp_path_factory.mktemp('warm')}/run"], data)
     assert r.returncode == 0, r.stdout + r.stderr
     return data
-
-
-def train(args, data, timeout=300, wait=True):
-    flags = [a for a in args if a.startswith("-")]  # Hydra's flags go before the overrides
-    cmd = [sys.executable, str(ROOT / "train.py"), *flags, "experiment=smoke",
-           f"data.root={data}/ds", f"data.originals={data}/orig",
-           *[a for a in args if not a.startswith("-")]]
-    env = dict(os.environ, WANDB_MODE="disabled", MUJOCO_GL="egl")
-    if not wait:
-        return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True)
-    return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def check_results(run_dir: Path, algo: str, n_evals: int = 2):

@@ -1,0 +1,29 @@
+# Its own config directory (like evaluate.py's). `python -m sweeps.report [runs=outputs/runs]
+# [out=outputs/report] [bootstrap.resamples=N] ...`: the paper's tables and figures from the
+# logged runs of train.py, as Markdown/CSV/LaTeX tables, PNG/SVG figures and one index.html.
+defaults:
+  - override hydra/job_logging: stdout
+  - _self_
+
+runs: outputs/runs    # a folder of run directories, or a list: runs=[outputs/runs,outputs/runs8]
+out: outputs/report   # replaced as a whole, and only by a complete report
+seed: 0               # seeds the bootstrap resampling and the Wasserstein subsamples
+
+bootstrap:
+  resamples: 2000     # percentile bootstrap over runs (seeds / design rows)
+  level: 0.95
+
+wasserstein:
+  env: zero_noise     # the paper's figure: zero noise, 200 demos
+  demos: null         # null: the largest demo count with training runs in that env
+  samples: 2000       # state-action pairs drawn from each side (policy, expert); exact OT
+
+figures:
+  formats: [png, svg]
+
+hydra:
+  output_subdir: null
+  run:
+    dir: .
+  job:
+    chdir: false

@@ -1,0 +1,395 @@
+"""The paper's tables and figures regenerated from the logged runs of `train.py`.
+
+    python -m sweeps.report                                   # runs=outputs/runs out=outputs/report
+    python -m sweeps.report runs=[outputs/runs,outputs/runs8] out=outputs/report_all
+    python -m sweeps.report bootstrap.resamples=10000 wasserstein.samples=4000
+
+Reads every run directory under `runs` (`sweeps.runs`: results.json, config.yaml,
+best_rollouts.npz and the CSV logs) and writes, per budget (runs of different budgets never
+meet in a table): Table II (noise x demo count, normalised return mean +- 1 SE over seeds,
+with raw return and success rate and their bootstrap CIs), Table III (sensitivity), the spider
+chart of the paper's five metrics, the Wasserstein distances to the expert, learning curves
+and training-loss curves (`sweeps.report_tables`, `sweeps.report_figures`); then one
+`index.html` and `report.md` that show them all and say how the numbers are made.
+
+Output: `out/index.html`, `out/report.md`, `out/tables/*.{csv,md,tex}`,
+`out/figures/*.{png,svg}`. Everything is written into a temporary folder beside `out` and
+swapped in only when complete, so an existing report is never damaged; a folder without
+finished runs is an error (exit 2) that writes nothing.
+"""
+from __future__ import annotations
+
+import ctypes
+import html
+import logging
+import os
+import re
+import shutil
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from sweeps import report_tables as tables  # noqa: E402
+from sweeps.runs import Run, RunsError, Scan, find_runs  # noqa: E402
+
+log = logging.getLogger("report")
+BUDGET_ORDER = ("paper", "cpu", "smoke")
+
+HOW = [
+    "**Which runs are which.** A run with a `sensitivity` record is a row of a sensitivity "
+    "design (Table III); else one with a `study` is a hyperparameter-search trial (only the "
+    "hyperparameter-tolerance metric); every other finished run is a training run (Table II, "
+    "curves, Wasserstein, the other spider metrics). Unfinished and failed runs are counted "
+    "and listed at the end but enter no number.",
+    "**Cells.** Runs share a cell only with the same budget, algorithm, env, demo count and "
+    "variant. The variant is every task override that is not part of the protocol (all but "
+    "algo, env, demos, seed, experiment, budget, threads, progress, device, logger, data.*, "
+    "hydra.* and the search/design keys) plus `run_tag`; it is shown in brackets after the "
+    "algorithm. Runs written before overrides were recorded get their variant from `run_tag` "
+    "only. Each cell states its n; a cell without runs says *missing* and is never filled in.",
+    "**Normalisation (Tables II and III).** As the paper, returns are standardised over all "
+    "tagged rollouts (the rollouts of each run's best evaluation) of all algorithms: one pool "
+    "per table and budget, over every algorithm, variant, env and demo count of that table. "
+    "z = (R - pool mean) / pool std (population std). The expert's episodes are not in the "
+    "pool (they would outweigh the runs: 200 episodes against 10 rollouts a run); the expert "
+    "row is scored with the pool's statistics. A cell is the mean over seeds of each run's mean "
+    "z, ± 1 SE over seeds (n/a for a single run); the expert's cell is over its first N "
+    "episodes (\"the first nt expert trajectories\"), which are all successful since the "
+    "datasets keep successful episodes only.",
+    "**Oracle-taught algorithms.** DAgger learns from the oracle, not from demos: the protocol "
+    "runs it at the largest demo count only, and its row is replicated into the other demo "
+    "counts, marked † with the count it comes from.",
+    "**Bootstrap.** Raw return and success rate are means over seeds with percentile-bootstrap "
+    "95% CIs: the per-run values resampled with replacement, resample count and generator seed "
+    "from conf/report/config.yaml (n/a for a single run).",
+    "**Spider metrics (paper §VI), per algorithm and variant, each in [0, 100].** Hyperparameter "
+    "tolerance: mean % success of the best evaluations of all search trials of the algorithm "
+    "in the budget. Noise tolerance: % success of all tagged rollouts in low and high noise. "
+    "Performance: % success of all tagged rollouts in zero noise over all demo counts. Compute "
+    "efficiency: -log of the mean seconds to reach the selected policy (training wall up to "
+    "the best evaluation plus the evaluations up to it; runs without per-evaluation training "
+    "wall time prorate their total by step), scaled linearly across the algorithms shown "
+    "(slowest 0, fastest 100; a single algorithm, or equal times, gets 100). Training "
+    "stability: 100 × (1 - f), f = the fraction of evaluation intervals, pooled over the runs, "
+    "in which the mean return goes from positive to negative. A metric without runs is a gap.",
+    "**Wasserstein.** W1 between each best policy's state-action pairs and the expert's, on "
+    "features standardised with the expert's mean and std, at most `wasserstein.samples` pairs "
+    "per side drawn uniformly with a fixed seed, uniform weights, exact OT (POT `ot.emd2` with "
+    "`ot.dist(..., metric=\"euclidean\")`). Chunked policies (ACT, Diffusion) contribute one "
+    "pair per chunk: the newest observation with the first executed action (ref §7 phase 4); "
+    "the expert and the other policies one pair per control step.",
+    "**Learning curves.** Mean return and success rate of each evaluation, mean ± 1 SE over "
+    "seeds, against training progress (the evaluation's step over the run's last one). "
+    "Training loss: the algorithm's loss from its CSV logs, mean over seeds.",
+]
+
+
+# ------------------------------------------------------------------------------- page
+class Page:
+    """Blocks rendered both as Markdown (report.md) and as HTML (index.html)."""
+
+    def __init__(self, out: Path):
+        self.out, self.blocks, self.files = out, [], []
+
+    def heading(self, text: str, level: int = 2):
+        self.blocks.append(("h", level, text))
+
+    def para(self, text: str):
+        self.blocks.append(("p", text))
+
+    def bullets(self, items: list[str]):
+        self.blocks.append(("ul", items))
+
+    def grid(self, grid: tables.Grid):
+        self.blocks.append(("grid", grid))
+
+    def links(self, paths: list[Path]):
+        self.files += paths
+        self.blocks.append(("links", [p.relative_to(self.out).as_posix() for p in paths]))
+
+    def figure(self, paths: list[Path], caption: str):
+        self.files += paths
+        rel = [p.relative_to(self.out).as_posix() for p in paths]
+        self.blocks.append(("figure", rel, caption))
+
+    @staticmethod
+    def _html_inline(text: str) -> str:
+        t = html.escape(text)
+        t = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", t)
+        t = re.sub(r"\*(.+?)\*", r"<em>\1</em>", t)
+        return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+
+    def markdown(self) -> str:
+        out = []
+        for b in self.blocks:
+            if b[0] == "h":
+                out.append("#" * b[1] + " " + b[2] + "\n")
+            elif b[0] == "p":
+                out.append(b[1] + "\n")
+            elif b[0] == "ul":
+                out.append("\n".join(f"- {i}" for i in b[1]) + "\n")
+            elif b[0] == "grid":
+                out.append(f"*{b[1].caption}*\n\n" + b[1].markdown())
+            elif b[0] == "links":
+                out.append("Files: " + ", ".join(f"[{Path(p).name}]({p})" for p in b[1]) + "\n")
+            elif b[0] == "figure":
+                img = next((p for p in b[1] if p.endswith(".png")), b[1][0])
+                out.append(f"![{b[2]}]({img})\n\n*{b[2]}* (" +
+                           ", ".join(f"[{Path(p).suffix[1:]}]({p})" for p in b[1]) + ")\n")
+        return "\n".join(out)
+
+    def html(self, title: str) -> str:
+        body = []
+        for b in self.blocks:
+            if b[0] == "h":
+                body.append(f"<h{b[1]}>{html.escape(b[2])}</h{b[1]}>")
+            elif b[0] == "p":
+                body.append(f"<p>{self._html_inline(b[1])}</p>")
+            elif b[0] == "ul":
+                body.append("<ul>" + "".join(f"<li>{self._html_inline(i)}</li>" for i in b[1]) + "</ul>")
+            elif b[0] == "grid":
+                body.append(f"<figure class='table'><figcaption>{html.escape(b[1].caption)}"
+                            f"</figcaption>{b[1].html()}</figure>")
+            elif b[0] == "links":
+                body.append("<p class='files'>Files: " + ", ".join(
+                    f"<a href='{html.escape(p)}'>{html.escape(Path(p).name)}</a>" for p in b[1]) + "</p>")
+            elif b[0] == "figure":
+                img = next((p for p in b[1] if p.endswith(".svg")), b[1][0])
+                alts = ", ".join(f"<a href='{html.escape(p)}'>{html.escape(Path(p).suffix[1:])}</a>"
+                                 for p in b[1])
+                body.append(f"<figure><img src='{html.escape(img)}' alt='{html.escape(b[2])}'>"
+                            f"<figcaption>{html.escape(b[2])} ({alts})</figcaption></figure>")
+        return (f"<!doctype html>\n<html lang='en'><head><meta charset='utf-8'>"
+                f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
+                + "\n".join(body) + "\n</body></html>\n")
+
+
+CSS = ("body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.4}"
+       "table{border-collapse:collapse;font-size:0.85em;margin:0.5em 0}"
+       "td,th{border:1px solid #ccc;padding:3px 6px;text-align:left}th{background:#eee}"
+       "figure{margin:1em 0}figure img{max-width:100%}figcaption{font-size:0.85em;color:#333}"
+       ".files{font-size:0.85em}code{background:#f4f4f4}")
+
+
+# ----------------------------------------------------------------------------- report
+def safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "x"
+
+
+def budget_sort_key(b: str):
+    return (BUDGET_ORDER.index(b) if b in BUDGET_ORDER else len(BUDGET_ORDER), b)
+
+
+def settings_from(cfg: DictConfig) -> tables.Settings:
+    return tables.Settings(resamples=int(cfg.bootstrap.resamples), level=float(cfg.bootstrap.level),
+                           seed=int(cfg.seed), w_env=str(cfg.wasserstein.env),
+                           w_demos=None if cfg.wasserstein.demos is None else int(cfg.wasserstein.demos),
+                           w_samples=int(cfg.wasserstein.samples))
+
+
+def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, formats,
+                 echo: list[str]) -> None:
+    from sweeps import report_figures as figs
+
+    tdir, fdir = page.out / "tables", page.out / "figures"
+    b = safe(budget)
+    page.heading(f"budget={budget}")
+    if budget != "paper":
+        page.para(f"Runs at budget={budget}: reduced training budgets, never the paper's setting.")
+
+    noise = tables.noise_table(runs, s)
+    if noise:
+        norm, raw = tables.noise_grids(noise)
+        page.heading("Table II: noise analysis", 3)
+        page.grid(norm)
+        page.grid(raw)
+        for note in noise.notes:
+            page.para(note)
+        md = tdir / f"noise_{b}.md"
+        md.write_text(f"{norm.caption}\n\n{norm.markdown()}\n{raw.caption}\n\n{raw.markdown()}")
+        tex = tdir / f"noise_{b}.tex"
+        tex.write_text(norm.latex())
+        csv = tables.write_csv(tdir / f"noise_{b}.csv", tables.noise_records(noise), tables.CSV_FIELDS)
+        page.links([csv, md, tex])
+        echo += [norm.caption, norm.markdown()]
+
+    sens = tables.sensitivity_table(runs, s)
+    if sens:
+        grid = tables.sensitivity_grid(sens)
+        page.heading("Table III: hyperparameter sensitivity", 3)
+        page.grid(grid)
+        md = tdir / f"sensitivity_{b}.md"
+        md.write_text(f"{grid.caption}\n\n{grid.markdown()}")
+        tex = tdir / f"sensitivity_{b}.tex"
+        tex.write_text(grid.latex())
+        csv = tables.write_csv(tdir / f"sensitivity_{b}.csv", tables.sensitivity_records(sens),
+                               tables.CSV_FIELDS + ("design_rows_done", "design_rows"))
+        page.links([csv, md, tex])
+        echo += [grid.caption, grid.markdown()]
+
+    spider = tables.spider_table(runs)
+    if spider:
+        page.heading("Key metrics (spider chart)", 3)
+        grid = tables.spider_grid(spider)
+        page.figure(figs.spider_chart(spider, fdir / f"spider_{b}", formats), grid.caption)
+        page.grid(grid)
+        csv = tables.write_csv(tdir / f"spider_{b}.csv", tables.spider_records(spider))
+        md = tdir / f"spider_{b}.md"
+        md.write_text(f"{grid.caption}\n\n{grid.markdown()}")
+        page.links([csv, md])
+        echo += [grid.caption, grid.markdown()]
+
+    w = tables.wasserstein_table(runs, s, progress=lambda r: log.info("wasserstein: %s", r.path))
+    if w:
+        page.heading("Wasserstein distance to the expert", 3)
+        grid = tables.wasserstein_grid(w, s)
+        page.figure(figs.wasserstein_chart(w, fdir / f"wasserstein_{b}", formats), grid.caption)
+        page.grid(grid)
+        csv = tables.write_csv(tdir / f"wasserstein_{b}.csv", w.per_run)
+        md = tdir / f"wasserstein_{b}.md"
+        md.write_text(f"{grid.caption}\n\n{grid.markdown()}")
+        page.links([csv, md])
+        echo += [grid.markdown()]
+
+    curves = tables.learning_curves(runs)
+    if curves:
+        page.heading("Learning curves", 3)
+        for metric, what in (("ret", "return"), ("succ", "success")):
+            paths = figs.learning_chart(curves, metric, budget, fdir / f"learning_{what}_{b}", formats)
+            page.figure(paths, f"Mean {what} per evaluation against training progress, mean ± 1 SE "
+                               f"over seeds (n seeds in each panel's title), budget={budget}.")
+        records = [dict(budget=budget, env=e, demos=d, algorithm=sr[0], variant=sr[1], eval_index=k,
+                        progress=c["x"][k], return_mean=c["ret"][k], return_se=c["ret_se"][k],
+                        success_pct=c["succ"][k], success_se=c["succ_se"][k], n=c["n"][k])
+                   for (e, d), panel in sorted(curves.items()) for sr, c in panel.items()
+                   for k in range(len(c["x"]))]
+        page.links([tables.write_csv(tdir / f"learning_{b}.csv", records)])
+    losses = tables.loss_curves(runs)
+    if losses:
+        paths = figs.loss_chart(losses, budget, fdir / f"training_loss_{b}", formats)
+        page.figure(paths, f"Training loss from the runs' CSV logs (the first of train/loss, "
+                           f"train/nll, train/disc_loss each algorithm logs), mean over seeds, "
+                           f"budget={budget}.")
+
+
+def runs_listing(page: Page, scan: Scan) -> None:
+    page.heading("Runs")
+    page.para(scan.summary() + ".")
+    records = [dict(status="finished", kind=r.kind, budget=r.budget, algorithm=r.algorithm,
+                    variant=r.variant, env=r.env, demos=r.demos, seed=r.seed,
+                    best_return=r.best["return_mean"], best_success=r.best["success_rate"],
+                    best_eval_index=r.best_index, evaluations=len(r.evaluations),
+                    overrides_recorded=r.overrides_recorded, study=r.study or "",
+                    trial="" if r.trial is None else r.trial,
+                    design_row=(r.sensitivity or {}).get("row", ""), path=str(r.path), detail="")
+               for r in scan.runs]
+    records += [dict(status=i.status, path=str(i.path), detail=i.detail) for i in scan.incomplete]
+    records += [dict(status="duplicate (ignored)", path=str(a), detail=f"same cell and seed as {b}")
+                for a, b in scan.duplicates]
+    fields = list(records[0].keys())
+    csv = tables.write_csv(page.out / "tables" / "runs.csv", records, fields)
+    page.links([csv])
+    problems = [[i.status, str(i.path), i.detail] for i in scan.incomplete]
+    problems += [["duplicate (ignored)", str(a), f"same cell and seed as {b}"] for a, b in scan.duplicates]
+    if problems:
+        page.grid(tables.Grid(["status", "run directory", "detail"], problems,
+                              "Run directories that enter no number."))
+    old = [[str(r.path), r.budget, r.algorithm, r.variant or "(protocol)"]
+           for r in scan.runs if not r.overrides_recorded]
+    if old:
+        page.grid(tables.Grid(["run directory", "budget", "algorithm", "variant (from run_tag)"], old,
+                              "Runs written before results.json recorded their overrides: their "
+                              "variant comes from run_tag alone."))
+
+
+def build_report(cfg: DictConfig, out: Path) -> list[str]:
+    """Write the whole report into `out` (an empty folder); returns the lines to print."""
+    roots = cfg.runs if OmegaConf.is_list(cfg.runs) else [cfg.runs]
+    scan = find_runs([str(r) for r in roots], skip=Path(str(cfg.out)))
+    if not scan.runs:
+        raise RunsError(f"no finished runs under {', '.join(map(str, roots))} ({scan.summary()}): "
+                        f"nothing to report. Pass runs=<folder of train.py run directories>")
+    s = settings_from(cfg)
+    formats = [str(f) for f in cfg.figures.formats]
+    (out / "tables").mkdir(parents=True)
+    (out / "figures").mkdir()
+    page = Page(out)
+    page.heading("bimanual: tables and figures from the logged runs", 1)
+    page.para(f"Runs from: {', '.join(f'`{r}`' for r in roots)}. {scan.summary()}.")
+    page.para(f"Settings: bootstrap {s.resamples} resamples ({100 * s.level:.0f}% percentile CIs), "
+              f"seed {s.seed}; Wasserstein {s.w_env}, demos "
+              f"{'largest' if s.w_demos is None else s.w_demos}, up to {s.w_samples} pairs per side.")
+    page.heading("How the numbers are made")
+    page.bullets(HOW)
+    echo = [scan.summary()]
+    for budget in sorted({r.budget for r in scan.runs}, key=budget_sort_key):
+        write_budget(page, [r for r in scan.runs if r.budget == budget], budget, s, formats, echo)
+    runs_listing(page, scan)
+    (out / "report.md").write_text(page.markdown())
+    (out / "index.html").write_text(page.html("bimanual report"))
+    return echo
+
+
+# ------------------------------------------------------------------------ atomic swap
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically exchange two paths (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    return fn(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)), rename_exchange) == 0
+
+
+def swap_in(tmp: Path, out: Path) -> None:
+    """Put the complete report `tmp` in place of `out`: one atomic exchange where the OS
+    offers it, else two renames (the old report is restored if the second fails)."""
+    if not out.exists():
+        os.rename(tmp, out)
+        return
+    if _exchange(tmp, out):
+        shutil.rmtree(tmp)  # now the old report
+        return
+    old = out.parent / f".{out.name}.old-{os.getpid()}"
+    os.rename(out, old)
+    try:
+        os.rename(tmp, out)
+    except OSError:
+        os.rename(old, out)
+        raise
+    shutil.rmtree(old)
+
+
+def report(cfg: DictConfig) -> Path:
+    out = Path(str(cfg.out))
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / "index.html").exists())):
+        raise RunsError(f"out={out} exists and is not a report (no index.html); it is never "
+                        f"replaced: choose another folder or remove it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        echo = build_report(cfg, tmp)
+        swap_in(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print("\n".join(echo))
+    print(f"report: {out / 'index.html'}")
+    return out
+
+
+@hydra.main(config_path="../conf/report", config_name="config", version_base=None)
+def main(cfg: DictConfig) -> None:
+    try:
+        report(cfg)
+    except ValueError as err:  # RunsError, bad settings: a clear message, nothing replaced
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
