@@ -41,27 +41,30 @@ def analyse(*args):
                           capture_output=True, text=True, timeout=120)
 
 
-def test_study_runs_continues_and_is_analysed(data, tmp_path):
-    r = search(tmp_path, data, *FAST)
-    assert r.returncode == 0, r.stdout + r.stderr
+def test_study_runs_on_two_workers_continues_and_is_analysed(data, tmp_path):
+    workers = [search(tmp_path, data, *FAST, trials=3, wait=False) for _ in range(2)]
+    for w in workers:  # two sweeps on one study share its trials (and the fresh smoke data)
+        out = w.communicate(timeout=600)[0]
+        assert w.returncode == 0, out
     trials = trials_of(tmp_path)
-    assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE"]
+    assert [t.state.name for t in trials] == ["COMPLETE"] * 3
+    assert sorted(p.name for p in (tmp_path / "s").glob("trial*")) == ["trial0", "trial1", "trial2"]
     for t in trials:  # each trial is a normal run whose best return is the objective
         res = json.loads((tmp_path / "s" / f"trial{t.number}" / "results.json").read_text())
         assert res["study"] == "bc_zero_noise" and res["trial"] == t.number == res["seed"]
         assert t.value == pytest.approx(res["best"]["return_mean"])
         assert res["budget"] == "smoke"
-    # the same command with a larger target continues the study: one more trial, not three
-    r = search(tmp_path, data, *FAST, trials=3)
+    # the same command with a larger target continues the study: one more trial
+    r = search(tmp_path, data, *FAST, trials=4)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert [t.state.name for t in trials_of(tmp_path)] == ["COMPLETE"] * 3
+    assert [t.state.name for t in trials_of(tmp_path)] == ["COMPLETE"] * 4
     # and a finished study runs nothing
-    r = search(tmp_path, data, *FAST, trials=3)
-    assert r.returncode == 0 and len(trials_of(tmp_path)) == 3
+    r = search(tmp_path, data, *FAST, trials=4)
+    assert r.returncode == 0 and len(trials_of(tmp_path)) == 4
     # continuing under other fixed settings is refused, and the study is left as it was
-    r = search(tmp_path, data, *FAST[:-1], "eval.horizon=61", trials=4)
+    r = search(tmp_path, data, *FAST[:-1], "eval.horizon=61", trials=5)
     assert r.returncode != 0 and "started with other settings" in r.stderr + r.stdout
-    assert "eval.horizon" in r.stderr + r.stdout and len(trials_of(tmp_path)) == 3
+    assert "eval.horizon" in r.stderr + r.stdout and len(trials_of(tmp_path)) == 4
 
     out = tmp_path / "tuned" / "best.yaml"
     a = analyse("study=bc_zero_noise", f"storage=sqlite:///{tmp_path}/s.db", f"out={out}")
@@ -164,3 +167,4 @@ def test_analysis_of_a_missing_study_fails_cleanly(tmp_path):
     assert r.returncode == 2 and "studies there: other" in r.stderr
     with sqlite3.connect(db) as con:  # the existing study is untouched
         assert con.execute("select count(*) from studies").fetchone()[0] == 1
+
