@@ -158,7 +158,8 @@ def start_demos(cfg, env_cfg, dataset, split: str):
 
 
 def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
-    """A checkpoint is resumed only by the config that wrote it (threads/logger may differ)."""
+    """A run directory is continued (or, finished, kept by a sweep) only by the config that
+    wrote it (threads/logger may differ)."""
     saved_path = run_dir / "config.yaml"
     if not saved_path.exists():
         return
@@ -167,7 +168,7 @@ def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
     diff = sorted(k for k in set(saved) | set(now)
                   if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k))
     if diff:
-        raise ConfigError(f"{run_dir} holds an unfinished run made with other settings "
+        raise ConfigError(f"{run_dir} holds a run made with other settings "
                           f"(differs in: {', '.join(diff)}); resume it with its own settings, "
                           f"pass run_tag=<label> for a new run, or delete the folder")
 
@@ -222,6 +223,12 @@ def run(cfg: DictConfig) -> float:
     budget = hydra_cfg.runtime.choices.get("budget")
     run_dir = Path(hydra_cfg.runtime.output_dir)
     if (run_dir / "results.json").exists():
+        if hydra_cfg.mode == RunMode.MULTIRUN:  # a sweep run again: finished runs are kept
+            check_resumable(run_dir, cfg)
+            done = json.loads((run_dir / "results.json").read_text())
+            log.info("%s is finished: kept as it is (best return %.2f)", run_dir,
+                     done["best"]["return_mean"])
+            return float(done["best"]["return_mean"])
         raise ConfigError(f"{run_dir} holds a finished run (results.json); it is never "
                           f"overwritten: pass run_tag=<label> for a new run or delete the folder")
     ckpt_path = run_dir / "checkpoint.pt"
@@ -347,8 +354,9 @@ def main(cfg: DictConfig) -> float:
         overrides = list(hc.overrides.task)
         run_dir = Path(hc.runtime.output_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "failed.json").write_text(json.dumps(
-            {"overrides": overrides, "error": str(err), "job": hc.job.num}, indent=1))
+        if not (run_dir / "results.json").exists():  # a finished run's folder stays as it is
+            (run_dir / "failed.json").write_text(json.dumps(
+                {"overrides": overrides, "error": str(err), "job": hc.job.num}, indent=1))
         log.error("job %s [%s] failed: %s", hc.job.num, " ".join(overrides), err)
         raise JobFailed(f"job {hc.job.num} [{' '.join(overrides)}] failed: {err}") from err
 

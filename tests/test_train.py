@@ -66,12 +66,18 @@ def test_smoke_run_of_each_algorithm_and_its_exact_reevaluation(algo, data, tmp_
 
 
 def test_finished_run_is_never_overwritten(data, tmp_path):
-    args = ["algo=bc", f"hydra.run.dir={tmp_path}/run"]
-    assert train(args, data).returncode == 0
+    sweep = ["-m", "algo=bc", f"hydra.sweep.dir={tmp_path}", "hydra.sweep.subdir=run"]
+    assert train(sweep, data).returncode == 0
     before = (tmp_path / "run" / "results.json").read_text()
-    again = train(args, data)
-    assert again.returncode != 0 and "never overwritten" in again.stderr
+    again = train(sweep, data)  # a sweep run again keeps its finished runs
+    assert again.returncode == 0 and "is finished: kept" in again.stdout + again.stderr
+    other = train(sweep + ["algo.lr=1e-3"], data)  # ... only when they are the same runs
+    assert other.returncode != 0 and "made with other settings" in other.stdout + other.stderr
+    single = train(["algo=bc", f"hydra.run.dir={tmp_path}/run"], data)
+    assert single.returncode != 0 and "never overwritten" in single.stderr
     assert (tmp_path / "run" / "results.json").read_text() == before
+    assert sorted(p.name for p in (tmp_path / "run").iterdir() if p.suffix == ".json") == \
+        ["results.json"]  # the refused sweep left no failed.json in the finished run
 
 
 def test_parallel_sweep_from_a_fresh_checkout(tmp_path):
