@@ -22,6 +22,7 @@ from __future__ import annotations
 import functools
 import json
 import logging
+import multiprocessing as mp
 import os
 import sys
 import time
@@ -46,6 +47,14 @@ from bimanual.seeding import Purpose  # noqa: E402
 from sweeps import sensitivity  # noqa: E402
 
 OmegaConf.register_new_resolver("suffix", lambda s: f"_{s}" if s else "", replace=True)
+
+
+def spawnable_start_method() -> None:
+    """A joblib (loky) worker, where `hydra/launcher=parallel` runs jobs, reports `loky` as the
+    start method, which the processes a run spawns (dataset workers, collectors) cannot set:
+    they die at start and the run hangs. Those processes are spawned instead."""
+    if mp.get_start_method(allow_none=True) not in (None, *mp.get_all_start_methods()):
+        mp.set_start_method("spawn", force=True)
 
 
 def protocol_demos(algo: str, counts: str) -> str:
@@ -217,6 +226,7 @@ def run(cfg: DictConfig) -> float:
     from bimanual import make_env
     from bimanual.config import validate_env_config
 
+    spawnable_start_method()
     perturbation = sensitivity.apply_row(cfg)  # a sensitivity design row, before anything reads algo
     algo_cfg = check_config(cfg)
     hydra_cfg = HydraConfig.get()

@@ -81,9 +81,10 @@ def test_finished_run_is_never_overwritten(data, tmp_path):
 
 
 def test_parallel_sweep_from_a_fresh_checkout(tmp_path):
-    """Two parallel jobs need the same missing dataset: one generates, the other waits."""
+    """Two parallel jobs need the same missing dataset: one generates (with two worker
+    processes of its own, spawned from a joblib worker), the other waits."""
     fresh = tmp_path / "fresh-data"
-    r = train(["-m", "algo=bc,dagger", "hydra/launcher=parallel",
+    r = train(["-m", "algo=bc,dagger", "hydra/launcher=parallel", "data.workers=2",
                f"hydra.sweep.dir={tmp_path}/sweep"], fresh)
     assert r.returncode == 0, r.stdout + r.stderr
     runs = sorted((tmp_path / "sweep").rglob("results.json"))
