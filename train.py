@@ -218,7 +218,7 @@ ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout,
 
 def describe(evaluation: dict, per_rollout: bool = False) -> dict:
     keys = EVAL_KEYS + (ROLLOUT_KEYS if per_rollout else ())
-    return {k: evaluation[k] for k in keys}
+    return {k: evaluation[k] for k in keys if k in evaluation}  # a re-evaluation has no training
 
 
 # ----------------------------------------------------------------------------------- run

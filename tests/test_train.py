@@ -33,11 +33,15 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert res["device"] == "cpu" or res["device"].startswith("cuda")
     for e in res["evaluations"]:
         assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
-                          "unstable_episodes", "invalid_rotations", "singular_steps"}
+                          "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps"}
         assert 0.0 <= e["success_rate"] <= 1.0 and e["env_steps"] > 0
+        assert 0 < e["train_wall_s"] <= res["train_wall_s"]
         assert 0 <= e["unstable_episodes"] <= res["rollouts"]
     assert res["best"]["return_mean"] == max(e["return_mean"] for e in res["evaluations"])
     assert res["train_wall_s"] > 0
+    walls = [e["train_wall_s"] for e in res["evaluations"]]
+    assert walls == sorted(walls) and walls[-1] == res["train_wall_s"]
+    assert res["experiment"] == "smoke" and res["sensitivity"] is None and res["study"] is None
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "best_rollouts.npz").exists()
     assert (run_dir / "best.pt").exists()
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
