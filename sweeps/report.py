@@ -47,10 +47,11 @@ HOW = [
     "and listed at the end but enter no number.",
     "**Cells.** Runs share a cell only with the same budget, algorithm, env, demo count and "
     "variant. The variant is every task override that is not part of the protocol (all but "
-    "algo, env, demos, seed, experiment, budget, threads, progress, device, logger, data.*, "
-    "hydra.* and the search/design keys) plus `run_tag`; it is shown in brackets after the "
-    "algorithm. Runs written before overrides were recorded get their variant from `run_tag` "
-    "only. Each cell states its n; a cell without runs says *missing* and is never filled in.",
+    "algo, env, demos, seed, experiment, budget, threads, progress, device, logger, `data.*`, "
+    "`hydra.*`, the search group and `sensitivity.row`) plus `run_tag`; it is shown in brackets "
+    "after the algorithm. Runs written before overrides were recorded get their variant from "
+    "`run_tag` only. Each cell states its n; a cell without runs says *missing* and is never "
+    "filled in.",
     "**Normalisation (Tables II and III).** As the paper, returns are standardised over all "
     "tagged rollouts (the rollouts of each run's best evaluation) of all algorithms: one pool "
     "per table and budget, over every algorithm, variant, env and demo count of that table. "
@@ -118,10 +119,16 @@ class Page:
 
     @staticmethod
     def _html_inline(text: str) -> str:
-        t = html.escape(text)
-        t = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", t)
-        t = re.sub(r"\*(.+?)\*", r"<em>\1</em>", t)
-        return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+        """Markdown's **bold**, *emphasis* and `code` (code spans are taken literally)."""
+        out = []
+        for k, part in enumerate(re.split(r"`([^`]*)`", text)):
+            t = html.escape(part)
+            if k % 2:
+                out.append(f"<code>{t}</code>")
+                continue
+            t = re.sub(r"\*\*(.+?)\*\*", r"<strong>\1</strong>", t)
+            out.append(re.sub(r"\*(.+?)\*", r"<em>\1</em>", t))
+        return "".join(out)
 
     def markdown(self) -> str:
         out = []
@@ -185,6 +192,16 @@ def budget_sort_key(b: str):
 
 
 def settings_from(cfg: DictConfig) -> tables.Settings:
+    """The typed settings; impossible values fail here, naming the key."""
+    if int(cfg.bootstrap.resamples) < 1:
+        raise RunsError(f"bootstrap.resamples={cfg.bootstrap.resamples} must be >= 1")
+    if not 0 < float(cfg.bootstrap.level) < 1:
+        raise RunsError(f"bootstrap.level={cfg.bootstrap.level} must lie in (0, 1), e.g. 0.95")
+    if int(cfg.wasserstein.samples) < 1:
+        raise RunsError(f"wasserstein.samples={cfg.wasserstein.samples} must be >= 1")
+    bad = [f for f in cfg.figures.formats if str(f) not in ("png", "svg", "pdf")]
+    if bad:
+        raise RunsError(f"figures.formats has {bad}; valid: png, svg, pdf")
     return tables.Settings(resamples=int(cfg.bootstrap.resamples), level=float(cfg.bootstrap.level),
                            seed=int(cfg.seed), w_env=str(cfg.wasserstein.env),
                            w_demos=None if cfg.wasserstein.demos is None else int(cfg.wasserstein.demos),
@@ -308,12 +325,12 @@ def runs_listing(page: Page, scan: Scan) -> None:
 
 def build_report(cfg: DictConfig, out: Path) -> list[str]:
     """Write the whole report into `out` (an empty folder); returns the lines to print."""
+    s = settings_from(cfg)
     roots = cfg.runs if OmegaConf.is_list(cfg.runs) else [cfg.runs]
     scan = find_runs([str(r) for r in roots], skip=Path(str(cfg.out)))
     if not scan.runs:
         raise RunsError(f"no finished runs under {', '.join(map(str, roots))} ({scan.summary()}): "
                         f"nothing to report. Pass runs=<folder of train.py run directories>")
-    s = settings_from(cfg)
     formats = [str(f) for f in cfg.figures.formats]
     (out / "tables").mkdir(parents=True)
     (out / "figures").mkdir()

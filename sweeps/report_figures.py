@@ -109,7 +109,7 @@ def learning_chart(curves: dict, metric: str, budget: str, stem: Path, formats) 
     envs = sorted({e for e, _ in curves}, key=env_sort_key)
     demos = sorted({d for _, d in curves})
     all_series = sorted({sr for panel in curves.values() for sr in panel}, key=series_sort_key)
-    fig, axes = plt.subplots(len(envs), len(demos), figsize=(3.6 * len(demos), 2.7 * len(envs)),
+    fig, axes = plt.subplots(len(envs), len(demos), figsize=(max(5.5, 3.6 * len(demos)), 2.7 * len(envs)),
                              squeeze=False, sharex=True)
     for i, e in enumerate(envs):
         for j, d in enumerate(demos):

@@ -371,6 +371,8 @@ def wasserstein_table(runs: list[Run], s: Settings, progress=None) -> Wasserstei
         mine = [r for r in cand if r.series == sr]
         at = demos if learns_from_demos(sr[0]) else max(r.demos for r in mine)
         chosen += sorted((r for r in mine if r.demos == at), key=lambda r: r.seed)
+    if not chosen:
+        return None
     per_run = []
     for r in chosen:
         got = r.samples()

@@ -3,8 +3,8 @@
 A run directory is recognised by what `train.py` leaves in it:
 - `results.json`: a finished run (loaded as a `Run`);
 - `failed.json` and no results: a failed job of a multirun;
-- `config.yaml` or `checkpoint.pt` and neither of the above: an unfinished run (running,
-  killed or waiting for a resume).
+- `config.yaml`, `checkpoint.pt` or `train.log` (Hydra's job log) and neither of the above:
+  an unfinished run (running, waiting for its dataset, killed, or waiting for a resume).
 Unfinished and failed runs are counted and listed, never used for a number.
 
 Which runs are which (`Run.kind`):
@@ -18,9 +18,10 @@ is every setting a run was given that is not part of the protocol: its task over
 (`results.json` `overrides`) minus the keys the protocol varies or that do not change what is
 trained (the keys `conf/config.yaml` leaves out of run directory names: algo, env, demos,
 seed, experiment, budget, threads, progress, device, logger; plus `data.*` (where datasets
-live; their content is fingerprinted), `hydra.*` / `hydra/*`, and the search or design keys
-of trials and sensitivity rows), plus `run_tag` when set (also by an experiment file). Sorted
-and joined with spaces; "" is the protocol setting. Runs written before `overrides` was recorded get
+live; their content is fingerprinted), `hydra.*` / `hydra/*`, the search group and
+`sensitivity.row`), plus `run_tag` when set (also by an experiment file). A trial's `algo.*`
+values are its search point, not a variant. Sorted and joined with spaces; "" is the protocol
+setting. Runs written before `overrides` was recorded get
 their variant from `run_tag` alone (`Run.overrides_recorded` is False; listed in the report).
 """
 from __future__ import annotations
@@ -59,7 +60,8 @@ def protocol_keys() -> frozenset[str]:
     return frozenset(keys - {"run_tag"} | {"hparams_search", "study", "trial", "sensitivity"})
 
 
-NON_VARIANT_PREFIXES = ("data.", "hydra.", "hydra/", "sensitivity.", "hparams_search.")
+NON_VARIANT_PREFIXES = ("data.", "hydra.", "hydra/", "hparams_search.")
+DESIGN_ROW = "sensitivity.row"  # the row of a design; its other keys (perturbation) are variants
 
 
 def override_key(override: str) -> str:
@@ -72,7 +74,7 @@ def variant_of(overrides: list[str] | None, run_tag: str = "", kind: str = "trai
     keep = []
     for o in overrides or []:
         key = override_key(o)
-        if key in protocol_keys() or key.startswith(NON_VARIANT_PREFIXES):
+        if key in protocol_keys() or key == DESIGN_ROW or key.startswith(NON_VARIANT_PREFIXES):
             continue
         if kind == "trial" and key.startswith("algo."):
             continue  # a trial's algo.* values are its search point, not a variant
@@ -307,7 +309,7 @@ def find_runs(roots, skip: Path | None = None) -> Scan:
                 except (ValueError, OSError) as err:
                     detail = f"failed.json unreadable: {err}"
                 incomplete.append(Incomplete(here, "failed", str(detail)))
-            elif "checkpoint.pt" in names or "config.yaml" in names:
+            elif names & {"checkpoint.pt", "config.yaml", "train.log"}:
                 dirnames[:] = []
                 incomplete.append(Incomplete(here, "unfinished",
                                              describe_config(_read_yaml(here / "config.yaml"))))
@@ -316,10 +318,14 @@ def find_runs(roots, skip: Path | None = None) -> Scan:
 
 # ------------------------------------------------------------------------------ expert
 def resolve_dataset(path: str | None) -> Path | None:
+    """A run's dataset folder; a relative one (train.py ran with data.root relative to its
+    working directory) is looked up from here, then from this checkout's root."""
     if not path:
         return None
     p = Path(path)
-    return p if p.is_absolute() else (Path.cwd() / p)
+    if p.is_absolute():
+        return p
+    return next((base / p for base in (Path.cwd(), ROOT) if (base / p).exists()), Path.cwd() / p)
 
 
 @functools.lru_cache(maxsize=None)

@@ -228,6 +228,9 @@ def test_variants_keep_settings_apart():
     assert variant_of(base) == ""
     assert variant_of(base + ["algo.lr=1e-4", "+run_tag=a"]) == "algo.lr=1e-4 run_tag=a"
     assert variant_of(base, run_tag="smoke") == "run_tag=smoke"
+    design = base + ["experiment=sensitivity", "sensitivity.row=3"]
+    assert variant_of(design) == ""
+    assert variant_of(design + ["sensitivity.perturbation=0.1"]) == "sensitivity.perturbation=0.1"
     assert variant_of(base + ["algo.lr=1e-4"], kind="trial") == variant_of(base, kind="trial")
 
 
