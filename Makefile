@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test train bench video clean
+.PHONY: install test train bench video report clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PY) >/dev/null || { echo "needs $(PY) (Python 3.11)"; exit 1; }
@@ -26,6 +26,10 @@ train: $(STAMP)
 bench: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.bench --out outputs/bench/env.json
 	$(BIN)/python -m algorithms.bench --out outputs/bench/policies.json
+
+# the paper's tables and figures from every finished run under outputs/runs
+report: $(STAMP)
+	$(BIN)/python -m sweeps.report runs=outputs/runs out=outputs/report
 
 video: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.video --out outputs/videos/pickup.mp4

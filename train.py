@@ -335,7 +335,7 @@ def run(cfg: DictConfig) -> float:
         "rollouts": int(cfg.eval.rollouts), "horizon": int(cfg.eval.horizon),
         "unstable_episodes": sum(e["unstable_episodes"] for e in evaluations),
         "dataset": str(dataset.folder),
-        "experiment": hydra_cfg.runtime.choices.get("experiment"),
+        "experiment": experiment_choice(hydra_cfg),
         "overrides": list(hydra_cfg.overrides.task),
         "study": cfg.get("study"), "trial": cfg.get("trial"),
         "sensitivity": perturbation,
@@ -344,6 +344,15 @@ def run(cfg: DictConfig) -> float:
     tmp.write_text(json.dumps(results, indent=1))
     os.replace(tmp, run_dir / "results.json")
     return float(best["return_mean"])
+
+
+def experiment_choice(hydra_cfg) -> str | None:
+    """The `experiment=` of a run; Hydra records no choice for a list (`experiment=[a,b]`)."""
+    choice = hydra_cfg.runtime.choices.get("experiment")
+    if choice is None:
+        given = [o.split("=", 1)[1] for o in hydra_cfg.overrides.task if o.startswith("experiment=")]
+        choice = given[-1] if given else None
+    return choice
 
 
 class JobFailed(RuntimeError):

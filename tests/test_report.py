@@ -37,7 +37,9 @@ def runs(tmp_path_factory):
                        text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     sweep = tmp / "sweep"
-    assert len(list(sweep.rglob("results.json"))) == 2
+    results = [json.loads(p.read_text()) for p in sweep.rglob("results.json")]
+    assert sorted(r["seed"] for r in results) == [0, 1]
+    assert all(r["experiment"] == "[smoke,noise_table]" for r in results)
     (sweep / "bc" / "failed_job").mkdir(parents=True)
     (sweep / "bc" / "failed_job" / "failed.json").write_text(json.dumps({"error": "algo.lr=-1"}))
     (sweep / "bc" / "running_job").mkdir()
