@@ -76,9 +76,12 @@ class OptunaSweeper(Sweeper):
         for w in widths:
             dists[f"{w.key}.layers"], dists[f"{w.key}.units"] = w.layers, w.units
         identity = fixed_settings(self.config, set(dists) | {w.key for w in widths})
-        storage = open_storage(self.url, self.heartbeat_s, self.grace_s, self.max_retry)
-        study = self.open_study(storage, identity)
-        lock = FileLock(str(lock_path(self.url, self.study_name)))
+        lock_file = lock_path(self.url, self.study_name)
+        lock_file.parent.mkdir(parents=True, exist_ok=True)
+        lock = FileLock(str(lock_file))
+        with lock:  # workers starting together would race to create one database's tables
+            storage = open_storage(self.url, self.heartbeat_s, self.grace_s, self.max_retry)
+            study = self.open_study(storage, identity)
         sweep_dir = Path(self.config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         base_seed = int(self.config.seed)
