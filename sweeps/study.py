@@ -5,6 +5,7 @@ URL, with heartbeats so a killed sweep's trials are failed and retried), and a s
 `hydra_plugins.bimanual_sweeper.optuna_sweeper`; `sweeps.hp_analysis` reads them back."""
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import warnings
@@ -21,10 +22,16 @@ from optuna.distributions import (BaseDistribution, CategoricalDistribution, Flo
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
 log = logging.getLogger(__name__)
-# heartbeats are Optuna's (experimental) way to find the trials of a dead process; the sweeper
-# drives them with ask/tell instead of Study.optimize, which Optuna warns about
-warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used")
+
+
+@contextlib.contextmanager
+def quiet_heartbeats():
+    """Heartbeats are Optuna's (experimental) way to find the trials of a dead process; the
+    sweeper drives them with ask/tell instead of Study.optimize, which Optuna warns about."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+        warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used")
+        yield
 
 # settings that never change a trial's result: a study may continue with other values
 FREE_KEYS = {"seed", "trial", "threads", "progress", "device", "logger"}
@@ -126,10 +133,11 @@ def open_storage(url: str, heartbeat_s: int, grace_s: int, max_retry: int) -> RD
                                    f"database; point the storage at another file")
         path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        return RDBStorage(url, engine_kwargs={"connect_args": {"timeout": 60}}
-                          if url.startswith("sqlite") else None,
-                          heartbeat_interval=heartbeat_s, grace_period=grace_s,
-                          heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry))
+        with quiet_heartbeats():
+            return RDBStorage(
+                url, engine_kwargs={"connect_args": {"timeout": 60}} if url.startswith("sqlite") else None,
+                heartbeat_interval=heartbeat_s, grace_period=grace_s,
+                heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry))
     except Exception as err:  # sqlalchemy / driver errors: bad scheme, host, credentials
         raise SearchSpaceError(f"cannot open the Optuna storage hydra.sweeper.storage={url!r}: "
                                f"{type(err).__name__}: {err}. Use sqlite:///path/to/study.db or a "

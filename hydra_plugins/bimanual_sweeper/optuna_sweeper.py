@@ -34,7 +34,7 @@ from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from sweeps.study import (SearchSpaceError, differing, fixed_settings, lock_path, make_sampler,
-                          open_storage, parse_space, trial_overrides)
+                          open_storage, parse_space, quiet_heartbeats, trial_overrides)
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +89,7 @@ class OptunaSweeper(Sweeper):
                  self.finished(study), self.n_trials)
         job_idx = 0
         while True:
-            with lock:
+            with lock, quiet_heartbeats():
                 optuna.storages.fail_stale_trials(study)  # trials of a killed sweep: retried
                 room = self.n_trials - self.finished(study) - self.running(study)
                 trials = [study.ask(dists) for _ in range(min(self.n_jobs, max(room, 0)))]
@@ -97,8 +97,9 @@ class OptunaSweeper(Sweeper):
                 break
             batch = []
             for t in trials:
-                slot = RetryHeartbeatStaleTrialCallback.retried_trial_number(
-                    study._storage.get_trial(t._trial_id))
+                with quiet_heartbeats():
+                    slot = RetryHeartbeatStaleTrialCallback.retried_trial_number(
+                        study._storage.get_trial(t._trial_id))
                 slot = t.number if slot is None else slot  # a retry resumes the killed run's dir
                 seed = base_seed + slot
                 t.set_user_attr("seed", seed)
