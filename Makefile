@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test train bench video report clean
+.PHONY: install test train bench video report dashboard clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PY) >/dev/null || { echo "needs $(PY) (Python 3.11)"; exit 1; }
@@ -30,6 +30,10 @@ bench: $(STAMP)
 # the paper's tables and figures from every finished run under outputs/runs
 report: $(STAMP)
 	$(BIN)/python -m sweeps.report runs=outputs/runs out=outputs/report
+
+# TensorBoard over outputs/runs and optuna-dashboard over outputs/optuna/*.db, until Ctrl-C
+dashboard: $(STAMP)
+	$(BIN)/python -m sweeps.dashboard
 
 video: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.video --out outputs/videos/pickup.mp4

@@ -210,6 +210,25 @@ class Loggers:
             for k, v in metrics.items():
                 b.log_scalar(k, float(v), step=step)
 
+    def hparams(self, params: dict, metrics: dict) -> None:
+        """The run's record for TensorBoard's HParams table (settings beside their outcome);
+        wandb keeps the whole config already, CSV has results.json beside it."""
+        from torchrl.record.loggers import TensorboardLogger
+
+        flat = {k: v if isinstance(v, (int, float, str, bool)) else str(v) for k, v in params.items()}
+        for b in self.backends:
+            if isinstance(b, TensorboardLogger):
+                b.experiment.add_hparams(flat, metrics, run_name=".")
+                b.experiment.flush()
+
+
+def hparam_record(cfg: DictConfig, budget: str) -> dict:
+    """What the HParams table compares runs by: the protocol's keys and every algorithm key."""
+    algo = OmegaConf.to_container(cfg.algo, resolve=True)
+    return {"algo": cfg.algo.name, "env": cfg.env.name, "demos": int(cfg.demos),
+            "seed": int(cfg.seed), "budget": budget,
+            **{f"algo.{k}": v for k, v in algo.items() if k != "name"}}
+
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
              "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps")
@@ -316,7 +335,8 @@ def run(cfg: DictConfig) -> float:
                     os.replace(tmp, run_dir / "best_rollouts.npz")
             evaluations.append(ev)
             logger({f"eval/{m}": ev[m] for m in ("return_mean", "return_se", "success_rate",
-                                                  "env_steps", "unstable_episodes")}, target)
+                                                  "env_steps", "unstable_episodes", "wall_s",
+                                                  "train_wall_s")}, target)
             log.info("eval %d/%d at step %d: return %.2f +- %.2f, success %.0f%%, unstable %d",
                      k + 1, len(schedule), target, ev["return_mean"], ev["return_se"],
                      100 * ev["success_rate"], ev["unstable_episodes"])
@@ -343,6 +363,8 @@ def run(cfg: DictConfig) -> float:
     tmp = run_dir / f".results.tmp-{os.getpid()}.json"
     tmp.write_text(json.dumps(results, indent=1))
     os.replace(tmp, run_dir / "results.json")
+    logger.hparams(hparam_record(cfg, budget), {"hparam/best_return": float(best["return_mean"]),
+                                                "hparam/best_success": float(best["success_rate"])})
     return float(best["return_mean"])
 
 

@@ -1,6 +1,11 @@
-"""Write a short video of the scripted pick-up and transfer (offscreen, MUJOCO_GL=egl).
+"""Offscreen videos (MUJOCO_GL=egl): the scripted pick-up, and the frame helpers that the
+policy videos of a training run (top-level `video.py`) write with.
 
     python -m bimanual.video --out outputs/videos/pickup.mp4 --seed 0 [--camera front]
+
+Policy videos need a trained policy, which only the top-level scripts can restore
+(`evaluate.restore_policy`; this package knows nothing above it), so they live in
+`python video.py run=<run dir>`.
 """
 from __future__ import annotations
 
@@ -10,13 +15,41 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import numpy as np  # noqa: E402
 import torch  # noqa: E402,F401  (torch before MuJoCo's renderer)
+
+
+def write_video(path: str | Path, frames, fps: int) -> Path:
+    """Write RGB frames (each (H, W, 3) uint8) as an mp4; creates the parent folder."""
+    import imageio
+
+    if len(frames) == 0:
+        raise ValueError(f"{path}: no frames to write")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimwrite(path, list(frames), fps=fps)
+    return path
+
+
+def frame_strip(frames, n: int = 4) -> np.ndarray:
+    """`n` frames evenly spaced from first to last, side by side: (H, n * W, 3)."""
+    if len(frames) == 0 or n < 1:
+        raise ValueError(f"frame_strip needs frames and n >= 1 (got {len(frames)} frames, n={n})")
+    idx = np.linspace(0, len(frames) - 1, n).round().astype(int)
+    return np.concatenate([frames[i] for i in idx], axis=1)
+
+
+def write_png(path: str | Path, image: np.ndarray) -> Path:
+    import imageio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.imwrite(path, image)
+    return path
 
 
 def record_pickup(out: str, seed: int = 0, noise: str = "zero_noise", camera: str = "front",
                   fps: int = 30, width: int = 480, height: int = 352) -> int:
-    import imageio
-
     from bimanual.config import load_env_config
     from bimanual.expert import WaypointExpert
     from bimanual.sim import Simulation
@@ -35,9 +68,7 @@ def record_pickup(out: str, seed: int = 0, noise: str = "zero_noise", camera: st
 
     expert.on_step = grab
     expert.original_demo(seed)
-    path = Path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimwrite(path, frames, fps=fps)
+    write_video(out, frames, fps)
     return len(frames)
 
 

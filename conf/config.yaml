@@ -45,7 +45,8 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [algo, env, demos, seed, run_tag, experiment, budget, threads, progress, device, logger]
+        exclude_keys: [algo, env, demos, seed, run_tag, experiment, budget, threads, progress, device, logger,
+                       data.root, data.originals, data.workers, data.lock_timeout_s]
   run:
     dir: outputs/runs/${algo.name}/${env.name}/${hydra:runtime.choices.budget}/demos${demos}_seed${seed}${suffix:${run_tag}}${suffix:${hydra:job.override_dirname}}
   sweep:

@@ -1,0 +1,100 @@
+"""Videos of a trained policy: evaluation rollouts of a training run, rendered offscreen.
+
+    python video.py run=outputs/runs/bc/zero_noise/paper/demos200_seed0      # 3 rollouts, best.pt
+    python video.py run=<run dir> rollouts=1 camera=pegs ckpt=last max_steps=300
+
+The policy comes back through `evaluate.restore_policy` (the one restore path) and is rolled
+out with the evaluation protocol (`run_evaluation`) in the run's env, from the run's evaluation
+starts, seeded as the stored evaluation: with the run's horizon, rollout i is rollout i of that
+evaluation. Each rollout i gives `<out>/rollout{i}_return{R}_{success|fail}.mp4` and a PNG strip
+of `strip_frames` frames side by side (`..._strip.png`) for reports; `out` defaults to
+`<run>/videos`. Settings and their defaults: `conf/video/config.yaml`. A bad run directory is an
+error naming the missing file, and nothing is written. The scripted pick-up video is
+`python -m bimanual.video`.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("WANDB_MODE", "offline")
+
+import bimanual  # noqa: E402,F401  (torch and torchrl before MuJoCo's renderer)
+import hydra  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+
+from algorithms.common.evaluation import run_evaluation  # noqa: E402
+from bimanual import seeding  # noqa: E402
+from bimanual.seeding import Purpose  # noqa: E402
+from bimanual.video import frame_strip, write_png, write_video  # noqa: E402
+from evaluate import restore_policy  # noqa: E402
+from train import ConfigError, start_demos  # noqa: E402
+
+
+def check_settings(cfg: DictConfig) -> None:
+    for key in ("rollouts", "every", "width", "height", "strip_frames"):
+        if int(cfg[key]) < 1:
+            raise ConfigError(f"{key}={cfg[key]} must be >= 1")
+    for key in ("max_steps", "fps"):
+        if cfg[key] is not None and int(cfg[key]) < 1:
+            raise ConfigError(f"{key}={cfg[key]} must be >= 1 or null")
+
+
+def record_run(cfg: DictConfig) -> list[dict]:
+    """Roll the run's policy out `rollouts` times, rendering every `every`-th step; write one
+    mp4 and one PNG strip per rollout. Returns per rollout its return, success and files."""
+    from bimanual import make_env
+
+    check_settings(cfg)
+    run_dir = Path(str(cfg.run))
+    algo, run_cfg, env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt), str(cfg.device))
+    n, every = int(cfg.rollouts), int(cfg.every)
+    demos = start_demos(run_cfg, env_cfg, dataset, str(run_cfg.eval.starts))
+    horizon = int(cfg.max_steps or run_cfg.eval.horizon)
+    env = make_env(env_cfg, num_envs=n, horizon=horizon, demos=demos, progress=False)
+    # the stored evaluation's streams (as evaluate.py): rollout i reproduces its rollout i
+    seed, k = int(run_cfg.seed), int(stored.get("eval_index", 0))
+    env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
+
+    frames: list[list] = [[] for _ in range(n)]  # per rollout: (control step, frame)
+    step = [0]
+
+    def grab(_env_steps: int) -> None:
+        step[0] += 1
+        if step[0] % every == 0:
+            for i in range(n):
+                frames[i].append((step[0], env.render(i, str(cfg.camera), int(cfg.width),
+                                                      int(cfg.height))))
+
+    ev = run_evaluation(env, algo.policy(), seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
+                        keep_samples=False, on_step=grab)
+    fps = int(cfg.fps or max(1, round(1.0 / (every * env.tasks[0].sim.control_dt))))
+    out = Path(str(cfg.out)) if cfg.out is not None else run_dir / "videos"
+    written = []
+    for i in range(n):
+        # a rollout that ended early is held by the env until the last one ends: cut it there
+        clip = [f for t, f in frames[i] if t <= ev["lengths"][i]] or [frames[i][0][1]]
+        ret, ok = ev["returns"][i], bool(ev["successes"][i])
+        stem = f"rollout{i}_return{ret:.1f}_{'success' if ok else 'fail'}"
+        mp4 = write_video(out / f"{stem}.mp4", clip, fps)
+        png = write_png(out / f"{stem}_strip.png", frame_strip(clip, int(cfg.strip_frames)))
+        written.append({"rollout": i, "return": ret, "success": ok, "length": ev["lengths"][i],
+                        "frames": len(clip), "video": str(mp4), "strip": str(png)})
+        print(f"{mp4}: {len(clip)} frames at {fps} fps, return {ret:.2f}, "
+              f"{'success' if ok else 'no success'}")
+    return written
+
+
+@hydra.main(config_path="conf/video", config_name="config", version_base=None)
+def main(cfg: DictConfig) -> None:
+    try:
+        record_run(cfg)
+    except ValueError as err:  # ConfigError, DatasetError: a clear message, nothing written
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
