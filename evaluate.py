@@ -29,9 +29,7 @@ import torch  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from algorithms.common import base, checkpoint  # noqa: E402
-from algorithms.common.evaluation import run_evaluation  # noqa: E402
-from bimanual import seeding  # noqa: E402
-from bimanual.seeding import Purpose  # noqa: E402
+from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
 from train import (EVAL_STARTS, ConfigError, describe, load_expert_data, resolve_device,  # noqa: E402
                    start_demos)
 
@@ -107,9 +105,7 @@ def evaluate(cfg: DictConfig) -> dict:
     device = algo.device
     seed = int(run_cfg.seed if cfg.seed is None else cfg.seed)
     k = int(stored.get("eval_index", 0))
-    env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
-    ev = run_evaluation(env, algo.policy(), seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
-                        keep_samples=False)
+    ev = scheduled_evaluation(env, algo.policy(), seed, k, keep_samples=False)
     ev.update(step=algo.step, eval_index=k)
     same = (seed == int(run_cfg.seed) and starts == str(run_cfg.eval.starts)
             and eval_env_cfg.name == train_env_cfg.name and rollouts == int(run_cfg.eval.rollouts))

@@ -24,6 +24,7 @@ import json
 import logging
 import multiprocessing as mp
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -40,7 +41,7 @@ from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from algorithms.common import base, checkpoint  # noqa: E402
-from algorithms.common.evaluation import evaluation_steps, run_evaluation  # noqa: E402
+from algorithms.common.evaluation import evaluation_steps, scheduled_evaluation  # noqa: E402
 from algorithms.common.progress import RunProgress  # noqa: E402
 from bimanual import seeding  # noqa: E402
 from bimanual.seeding import Purpose  # noqa: E402
@@ -317,9 +318,8 @@ def run(cfg: DictConfig) -> float:
             train_wall += time.perf_counter() - t0
             bar.end_training(train_wall)
             bar.start_eval(k)
-            eval_env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
-            ev = run_evaluation(eval_env, policy, seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
-                                keep_samples=bool(cfg.eval.save_best_rollouts), on_step=bar.eval_step)
+            ev = scheduled_evaluation(eval_env, policy, seed, k, on_step=bar.eval_step,
+                                      keep_samples=bool(cfg.eval.save_best_rollouts))
             bar.end_eval(ev["wall_s"])
             ev["step"] = target
             ev["train_wall_s"] = train_wall  # training time spent to reach this policy
@@ -365,7 +365,19 @@ def run(cfg: DictConfig) -> float:
     os.replace(tmp, run_dir / "results.json")
     logger.hparams(hparam_record(cfg, budget), {"hparam/best_return": float(best["return_mean"]),
                                                 "hparam/best_success": float(best["success_rate"])})
+    if cfg.eval.video:
+        record_best_rollout(run_dir)
     return float(best["return_mean"])
+
+
+def record_best_rollout(run_dir: Path) -> None:
+    """`eval.video=true`: the best evaluation's first rollout as mp4 + PNG strip, rendered by
+    video.py in its own process (rendering stays out of training; a failure costs the video,
+    not the finished run)."""
+    r = subprocess.run([sys.executable, str(Path(__file__).with_name("video.py")), f"run={run_dir}",
+                        "rollouts=1"], capture_output=True, text=True)
+    if r.returncode != 0:
+        log.error("eval.video: no video of %s: %s", run_dir, (r.stderr or r.stdout).strip()[-500:])
 
 
 def experiment_choice(hydra_cfg) -> str | None:

@@ -25,9 +25,7 @@ import bimanual  # noqa: E402,F401  (torch and torchrl before MuJoCo's renderer)
 import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from algorithms.common.evaluation import run_evaluation  # noqa: E402
-from bimanual import seeding  # noqa: E402
-from bimanual.seeding import Purpose  # noqa: E402
+from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
 from bimanual.video import frame_strip, write_png, write_video  # noqa: E402
 from evaluate import restore_policy  # noqa: E402
 from train import ConfigError, start_demos  # noqa: E402
@@ -56,7 +54,6 @@ def record_run(cfg: DictConfig) -> list[dict]:
     env = make_env(env_cfg, num_envs=n, horizon=horizon, demos=demos, progress=False)
     # the stored evaluation's streams (as evaluate.py): rollout i reproduces its rollout i
     seed, k = int(run_cfg.seed), int(stored.get("eval_index", 0))
-    env.reseed(seeding.stream(seed, Purpose.EVALUATION, k))
 
     frames: list[list] = [[] for _ in range(n)]  # per rollout: (control step, frame)
     step = [0]
@@ -68,8 +65,7 @@ def record_run(cfg: DictConfig) -> list[dict]:
                 frames[i].append((step[0], env.render(i, str(cfg.camera), int(cfg.width),
                                                       int(cfg.height))))
 
-    ev = run_evaluation(env, algo.policy(), seed=seeding.torch_seed(seed, Purpose.POLICY_SAMPLING, k),
-                        keep_samples=False, on_step=grab)
+    ev = scheduled_evaluation(env, algo.policy(), seed, k, keep_samples=False, on_step=grab)
     fps = int(cfg.fps or max(1, round(1.0 / (every * env.tasks[0].sim.control_dt))))
     out = Path(str(cfg.out)) if cfg.out is not None else run_dir / "videos"
     written = []

@@ -38,6 +38,7 @@ eval:
   horizon: ${env.task.eval_horizon}
   train_horizon: ${env.task.train_horizon}   # horizon of training rollouts (DAgger)
   save_best_rollouts: true
+  video: false         # true: when the run ends, record the best evaluation's first rollout (video.py)
 
 hydra:
   output_subdir: null   # the run saves its own resolved config; Hydra never rewrites a run dir

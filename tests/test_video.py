@@ -47,3 +47,12 @@ def test_a_missing_checkpoint_is_named_and_nothing_is_written(run, tmp_path):
     assert r.returncode != 0 and "config.yaml" in r.stderr, r.stdout + r.stderr
     assert sorted(p.name for p in bare.iterdir()) == ["config.yaml"]
     assert not (tmp_path / "out").exists()
+
+
+def test_eval_video_records_the_best_rollout_when_a_run_ends(tmp_path):
+    r = train(["algo=bc", "eval.video=true", "eval.horizon=40", f"hydra.run.dir={tmp_path}/run"],
+              tmp_path / "data")
+    assert r.returncode == 0, r.stdout + r.stderr
+    files = sorted(p.name for p in (tmp_path / "run" / "videos").iterdir())
+    assert len(files) == 2 and files[0].startswith("rollout0_return") and files[0].endswith(".mp4")
+    assert files[1].endswith("_strip.png")

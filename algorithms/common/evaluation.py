@@ -22,6 +22,17 @@ def evaluation_steps(total: int, num_evals: int) -> list[int]:
     return pts
 
 
+def scheduled_evaluation(env, policy, run_seed: int, k: int, **kw) -> dict:
+    """Evaluation k of a run: its starts and noise from the run's EVALUATION stream k, the
+    policy's sampling from POLICY_SAMPLING k, so a run, its re-evaluation and its videos see
+    the same episodes and no training collection can repeat them."""
+    from bimanual import seeding
+    from bimanual.seeding import Purpose
+
+    env.reseed(seeding.stream(run_seed, Purpose.EVALUATION, k))
+    return run_evaluation(env, policy, seed=seeding.torch_seed(run_seed, Purpose.POLICY_SAMPLING, k), **kw)
+
+
 def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True, on_step=None) -> dict:
     """Roll every simulation of `env` out once with `policy`, the algorithm's acting
     TensorDict module (`observation` in, `action` out, `reset(n, seed)`).
