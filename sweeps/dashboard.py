@@ -84,15 +84,17 @@ class Dashboard:
             self.urls.append(("report", report.resolve().as_uri()))
         return self.urls
 
-    def stop(self) -> None:
+    def stop(self, grace_s: float = 10.0) -> None:
         for p in self.procs:
             if p.poll() is None:
                 p.terminate()
+        deadline = time.time() + grace_s
         for p in self.procs:
             try:
-                p.wait(timeout=10)
+                p.wait(timeout=max(0.1, deadline - time.time()))
             except subprocess.TimeoutExpired:
                 p.kill()
+                p.wait()
 
 
 @hydra.main(config_path="../conf/dashboard", config_name="config", version_base=None)

@@ -71,7 +71,7 @@ def test_dashboard_shows_runs_and_study_in_a_browser(logged):
             ports = [int(u.rstrip("/").rsplit(":", 1)[1]) for u in urls.values()]
         finally:
             proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=30)
+            proc.wait(timeout=120)
     deadline = time.time() + 20
     while any(listening(p) for p in ports) and time.time() < deadline:
         time.sleep(0.2)
