@@ -101,6 +101,7 @@ class Dashboard:
 def main(cfg: DictConfig) -> None:
     board = Dashboard(cfg)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))  # a `kill` stops it like Ctrl-C
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started with it ignored
     try:
         for name, url in board.start():
             print(f"{name}: {url}", flush=True)
