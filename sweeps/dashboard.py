@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 import urllib.request
+from http.client import HTTPException
 from pathlib import Path
 
 import hydra
@@ -35,16 +36,22 @@ def free_port(host: str, wanted: int) -> int:
         return s.getsockname()[1]
 
 
+# Straight to localhost: an http_proxy in the environment (CI has one for the package
+# registries) must not stand between the dashboard and its own servers.
+DIRECT = urllib.request.build_opener(urllib.request.ProxyHandler({}))
+
+
 def wait_until_up(url: str, proc: subprocess.Popen, timeout_s: float) -> None:
+    """Until `url` answers; a server still starting may refuse, reset or half-answer."""
     deadline = time.time() + timeout_s
     while time.time() < deadline:
         if proc.poll() is not None:
             raise DashboardError(f"{' '.join(proc.args[:3])} exited with {proc.returncode} before "
                                  f"serving {url}")
         try:
-            urllib.request.urlopen(url, timeout=2)
+            DIRECT.open(url, timeout=2).close()
             return
-        except OSError:
+        except (OSError, HTTPException):
             time.sleep(0.3)
     raise DashboardError(f"nothing answered at {url} within {timeout_s:.0f} s")
 

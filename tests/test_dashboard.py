@@ -1,5 +1,6 @@
 """`make dashboard` in a real headless browser (Debian's chromium): TensorBoard shows the runs,
 optuna-dashboard the study; every server it started stops with it."""
+import os
 import shutil
 import signal
 import socket
@@ -31,17 +32,20 @@ def logged(tmp_path_factory):
 
 def start(*args):
     proc = subprocess.Popen([sys.executable, "-m", "sweeps.dashboard", *args], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, "HYDRA_FULL_ERROR": "1"})
     lines = []
     for line in proc.stdout:
         lines.append(line.strip())
-        if "Ctrl-C" in line or proc.poll() is not None:
+        if "Ctrl-C" in line:
             break
+    if proc.poll() is not None or "Ctrl-C" not in " ".join(lines):
+        lines += [line.strip() for line in proc.stdout]  # the whole error, traceback included
     return proc, lines
 
 
 def rendered(url: str) -> str:
-    return subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+    return subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-proxy-server",
                            "--virtual-time-budget=20000", "--dump-dom", url],
                           capture_output=True, text=True, timeout=120).stdout
 
@@ -61,7 +65,7 @@ def test_dashboard_shows_runs_and_study_in_a_browser(logged):
                             "optuna_port=0", f"report={logged}/none")
         try:
             urls = dict(line.split(": ", 1) for line in lines if ": http" in line)
-            assert proc.poll() is None, lines
+            assert proc.poll() is None, "\n".join(lines)
             assert f"port {taken} is in use" in " ".join(lines)
             board = rendered(urls["TensorBoard"])
             for seed in (0, 1):
