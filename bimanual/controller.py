@@ -1,4 +1,5 @@
-"""Operational-space control of the two flanges over 13 joints (torso + 2 x 6).
+"""Operational-space control of the two flanges over 13 joints (torso + 2 x 6), for one or a
+batch of simulations.
 
     tau = -J^T Lambda (u + K_x f_ext + Jbar^T u_null) + u_null + D + b
 
@@ -11,92 +12,141 @@ b = gravity + Coriolis, and u_null = -kn M qd filtered into the null space by
 and the arms (ref §2.3-2.6). M^-1 comes from MuJoCo's factorisation of the full inertia (the
 13 joints plus the light finger slides coupled to them). Runs once per control step; the
 torques are held for the substeps.
+
+Batched: per simulation only MuJoCo's own calls run (flange Jacobians, M^-1 J^T, M qd, bias);
+the algebra above runs once for the whole batch (numpy's stacked matmul and LAPACK), so a
+batch of n costs far less than n controllers. A single `Simulation` is a batch of one, and
+then targets and errors may be given without the batch axis.
 """
 from __future__ import annotations
-
-import math
 
 import mujoco
 import numpy as np
 
 from bimanual.config import ControllerConfig
+from bimanual.rotations import quat_conj, quat_mul
 from bimanual.sim import Simulation
 
 
+def quat_error_rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) of error quaternions, the shortest way (MuJoCo's quat2Vel)."""
+    v = q[..., 1:]
+    s = np.sqrt((v * v).sum(-1))
+    angle = 2.0 * np.arctan2(s, q[..., 0])
+    angle = np.where(angle > np.pi, angle - 2.0 * np.pi, angle)
+    return v * np.where(s > 0, angle / np.maximum(s, 1e-300), 0.0)[..., None]
+
+
 class OperationalSpaceController:
-    def __init__(self, sim: Simulation, cfg: ControllerConfig):
-        self.sim = sim
+    def __init__(self, sims: Simulation | list[Simulation], cfg: ControllerConfig):
+        self.single = isinstance(sims, Simulation)
+        self.sims = [sims] if self.single else list(sims)
         self.cfg = cfg
-        nv = sim.model.nv
-        self._J = np.zeros((12, nv))  # flange Jacobians over all dofs (zero off the 13 joints)
-        self._X = np.zeros((12, nv))  # J M^-1 (rows), from MuJoCo's own factorisation of M
-        self._A = np.zeros((12, 12))
-        self._y = np.zeros(12)
-        self._mqd = np.zeros(nv)
-        self._u_null = np.zeros(nv)
-        self._err = np.zeros(12)
-        self._qerr = np.zeros(4)
-        self._qtmp = np.zeros(4)
-        self._rv = np.zeros(3)
+        sim = self.sims[0]
+        n, nv = len(self.sims), sim.model.nv
+        self.dofs, self.actuators = sim.dofs, sim.actuators
+        self._J = np.zeros((n, 12, nv))  # flange Jacobians over all dofs (zero off the 13 joints)
+        self._X = np.zeros((n, 12, nv))  # J M^-1 (rows), from MuJoCo's own factorisation of M
+        self._mqd = np.zeros((n, nv))
+        self._bias = np.zeros((n, nv))
+        # per-simulation views the MuJoCo calls write into, made once
+        self._jac_views = [[(self._J[i, 6 * k:6 * k + 3], self._J[i, 6 * k + 3:6 * k + 6], b)
+                            for k, b in enumerate(sim.flange_bodies)] for i in range(n)]
         k = np.asarray(cfg.axis_stiffness, dtype=float)
         self._gain = np.concatenate([cfg.kp * k, np.full(3, cfg.ko)] * 2)
-        self._max_pos_err = cfg.max_lin_vel * cfg.kv / cfg.kp
-        self._max_rot_err = cfg.max_ang_vel * cfg.kv / cfg.ko
-        self._damp = np.full(len(sim.dofs), cfg.joint_damping)
+        self._max_err = np.array([cfg.max_lin_vel * cfg.kv / cfg.kp,
+                                  cfg.max_ang_vel * cfg.kv / cfg.ko])
+        self._damp = np.full(len(self.dofs), cfg.joint_damping)
         self._damp[0] = 0.0  # the torso gets no joint damping of its own (ref §2.4)
         self.singular_steps = 0  # control steps that needed the pseudo-inverse
+        self.rows_all = np.arange(n)
 
-    def pose_error(self, target_pos: np.ndarray, target_quat: np.ndarray) -> np.ndarray:
-        """(12,) saturated [pos, rot] error per arm, current minus target, world frame."""
-        d = self.sim.data
-        err = self._err
-        for i, body in enumerate(self.sim.flange_bodies):
-            ep = d.xpos[body] - target_pos[i]
-            n = math.sqrt(ep @ ep)
-            if n > self._max_pos_err:
-                ep *= self._max_pos_err / n
-            mujoco.mju_negQuat(self._qtmp, target_quat[i])
-            mujoco.mju_mulQuat(self._qerr, d.xquat[body], self._qtmp)
-            mujoco.mju_quat2Vel(self._rv, self._qerr, 1.0)
-            n = math.sqrt(self._rv @ self._rv)
-            if n > self._max_rot_err:
-                self._rv *= self._max_rot_err / n
-            err[6 * i:6 * i + 3] = ep
-            err[6 * i + 3:6 * i + 6] = self._rv
-        return err
+    # ------------------------------------------------------------------------- errors
+    def saturate(self, pos_err: np.ndarray, rot_err: np.ndarray) -> np.ndarray:
+        """(k, 12) [pos, rot] per arm from (k, 2, 3) errors, each clipped to its maximum norm."""
+        e = np.stack([pos_err, rot_err], axis=2)  # (k, arm, pos/rot, xyz)
+        norm = np.sqrt((e * e).sum(-1))
+        e *= np.minimum(1.0, self._max_err / np.maximum(norm, 1e-300))[..., None]
+        return e.reshape(len(e), 12)
 
-    def _solve_lambda(self, f: np.ndarray) -> np.ndarray:
-        """Lambda f = (J M^-1 J^T)^+ f: Cholesky when well conditioned, else eigen pseudo-inverse."""
-        A = self._A
-        np.matmul(self._J, self._X.T, out=A)
-        if mujoco.mju_cholFactor(A, self.cfg.singular_eps) == 12:
-            mujoco.mju_cholSolve(self._y, A, f)
-            return self._y
-        self.singular_steps += 1
-        A = self._J @ self._X.T
-        w, v = np.linalg.eigh(0.5 * (A + A.T))
-        inv_w = np.where(w > self.cfg.singular_eps, 1.0 / np.maximum(w, self.cfg.singular_eps), 0.0)
-        return (v * inv_w) @ (v.T @ f)
+    def pose_error(self, target_pos: np.ndarray, target_quat: np.ndarray,
+                   rows: np.ndarray | None = None) -> np.ndarray:
+        """Saturated [pos, rot] error per arm, current minus target, world frame: (k, 12) for
+        targets (k, 2, 3) and (k, 2, 4) (or (12,) for one simulation's (2, 3) and (2, 4))."""
+        single = np.ndim(target_pos) == 2
+        rows = self.rows_all if rows is None else rows
+        tp = np.reshape(target_pos, (-1, 2, 3))
+        tq = np.reshape(target_quat, (-1, 2, 4))
+        fb = self.sims[0].flange_bodies
+        pos = np.stack([self.sims[i].data.xpos[fb] for i in rows])
+        quat = np.stack([self.sims[i].data.xquat[fb] for i in rows])
+        err = self.saturate(pos - tp, quat_error_rotvec(quat_mul(quat, quat_conj(tq))))
+        return err[0] if single else err
 
+    # ------------------------------------------------------------------------- torques
     def compute(self, target_pos: np.ndarray, target_quat: np.ndarray,
-                wrench: np.ndarray | None = None) -> np.ndarray:
-        """Torques (13,) for the flange targets (2, 3) and (2, 4); writes them into ctrl."""
-        sim, cfg = self.sim, self.cfg
-        m, d = sim.model, sim.data
-        J, X = self._J, self._X
-        for i, body in enumerate(sim.flange_bodies):
-            mujoco.mj_jacBody(m, d, J[6 * i:6 * i + 3], J[6 * i + 3:6 * i + 6], body)
-        mujoco.mj_solveM(m, d, X, J)
-        dofs = sim.dofs
-        mujoco.mj_mulM(m, d, self._mqd, d.qvel)
-        mqd = self._mqd[dofs]
-        u_null = self._u_null
-        u_null[dofs] = -cfg.nullspace_damping * mqd
-        u = self._gain * self.pose_error(target_pos, target_quat)
+                wrench: np.ndarray | None = None, rows: np.ndarray | None = None) -> np.ndarray:
+        """Torques for flange targets; writes them into each simulation's ctrl."""
+        single = np.ndim(target_pos) == 2
+        rows = self.rows_all if rows is None else rows
+        err = self.pose_error(np.reshape(target_pos, (-1, 2, 3)),
+                              np.reshape(target_quat, (-1, 2, 4)), rows)
+        tau = self.apply(err, None if wrench is None else np.reshape(wrench, (-1, 12)), rows)
+        return tau[0] if single else tau
+
+    def apply(self, err: np.ndarray, wrench: np.ndarray | None, rows: np.ndarray) -> np.ndarray:
+        """The torque law for saturated errors (k, 12) of the simulations `rows`, with their
+        measured world wrenches (k, 12) (None: read them now); writes ctrl, returns (k, 13)."""
+        cfg, dofs = self.cfg, self.dofs
+        for i in rows:
+            sim = self.sims[i]
+            m, d = sim.model, sim.data
+            for jp, jr, body in self._jac_views[i]:
+                mujoco.mj_jacBody(m, d, jp, jr, body)
+            mujoco.mj_solveM(m, d, self._X[i], self._J[i])
+            mujoco.mj_mulM(m, d, self._mqd[i], d.qvel)
+            self._bias[i] = d.qfrc_bias
+        sel = slice(None) if len(rows) == len(self.sims) else rows
+        J, X = self._J[sel], self._X[sel]
+        mqd = self._mqd[sel][:, dofs]
+        u_null = np.zeros(self._mqd[sel].shape)
+        u_null[:, dofs] = -cfg.nullspace_damping * mqd
         if wrench is None:
-            wrench = sim.wrench_world()
-        f = u + cfg.admittance_gain * wrench.reshape(12) + X @ u_null
-        y = self._solve_lambda(f)
-        tau = (u_null[dofs] - (J[:, dofs].T @ y) - self._damp * mqd + d.qfrc_bias[dofs])
-        d.ctrl[sim.actuators] = tau
+            wrench = np.stack([self.sims[i].wrench_world().reshape(12) for i in rows])
+        f = self._gain * err + cfg.admittance_gain * wrench + (X @ u_null[..., None])[..., 0]
+        y = self._solve_lambda(J @ X.transpose(0, 2, 1), f)
+        Jd = J[:, :, dofs]
+        tau = (u_null[:, dofs] - (Jd.transpose(0, 2, 1) @ y[..., None])[..., 0]
+               - self._damp * mqd + self._bias[sel][:, dofs])
+        act = self.actuators
+        for k, i in enumerate(rows):
+            self.sims[i].data.ctrl[act] = tau[k]
         return tau
+
+    def _solve_lambda(self, A: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Lambda f = (J M^-1 J^T)^+ f for a stack: a Cholesky pivot below singular_eps marks
+        a (near) singular configuration, which takes the eigen pseudo-inverse instead."""
+        eps = self.cfg.singular_eps
+        try:
+            L = np.linalg.cholesky(A)
+            ok = (np.diagonal(L, axis1=1, axis2=2) ** 2 >= eps).all(-1)
+        except np.linalg.LinAlgError:  # at least one not positive definite: find which
+            ok = np.array([_positive_definite(a, eps) for a in A])
+        if ok.all():
+            return np.linalg.solve(A, f[..., None])[..., 0]
+        y = np.empty_like(f)
+        if ok.any():
+            y[ok] = np.linalg.solve(A[ok], f[ok][..., None])[..., 0]
+        for k in np.flatnonzero(~ok):
+            self.singular_steps += 1
+            w, v = np.linalg.eigh(0.5 * (A[k] + A[k].T))
+            inv_w = np.where(w > eps, 1.0 / np.maximum(w, eps), 0.0)
+            y[k] = (v * inv_w) @ (v.T @ f[k])
+        return y
+
+
+def _positive_definite(a: np.ndarray, eps: float) -> bool:
+    try:
+        return bool((np.diagonal(np.linalg.cholesky(a)) ** 2 >= eps).all())
+    except np.linalg.LinAlgError:
+        return False

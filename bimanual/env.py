@@ -30,7 +30,7 @@ from torchrl.envs import EnvBase
 from bimanual.config import EnvConfig
 from bimanual.course import OriginalDemo
 from bimanual.sim import Simulation
-from bimanual.task import ACT_DIM, OBS_DIM, QuadInsert
+from bimanual.task import ACT_DIM, OBS_DIM, QuadInsertBatch
 
 
 def validate_action(action: np.ndarray, batch: int) -> np.ndarray:
@@ -60,7 +60,8 @@ class BimanualEnv(EnvBase):
         self.horizon = int(horizon or cfg.task.eval_horizon)
         base = Simulation(cfg.scene)
         sims = [base] + [Simulation(cfg.scene, base.scene) for _ in range(self.n - 1)]
-        self.tasks = [QuadInsert(s, cfg, np.random.default_rng()) for s in sims]
+        self.batch = QuadInsertBatch(sims, cfg, [np.random.default_rng() for _ in sims])
+        self.tasks = [self.batch.view(i) for i in range(self.n)]  # per-simulation views
         # expert_labels: every output carries `expert_action`, the two-stage expert's action
         # (with the env's action noise) for the state just reached: DAgger's labels
         self.expert_labels = expert_labels
@@ -99,20 +100,18 @@ class BimanualEnv(EnvBase):
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         children = ss.spawn(self.n + 1)
         self._rng = np.random.default_rng(children[0])
-        for task, child in zip(self.tasks, children[1:]):
-            rng = np.random.default_rng(child)
-            task.rng = rng
-            task.noise.rng = rng
+        for noise, child in zip(self.batch.noises, children[1:]):
+            noise.rng = np.random.default_rng(child)
         return seed
 
     # ----------------------------------------------------------------------------- core
     def _pack(self, reward: bool) -> TensorDict:
         b = self.batch_size
-        f = torch.tensor(self._flags)  # copies: the buffers are reused next step
+        f = torch.from_numpy(self._flags.copy())  # copies: the buffers are reused next step
         if not b:
             f = f[0]
         out = {
-            "observation": torch.tensor(self._obs.reshape(*b, OBS_DIM), dtype=torch.float32),
+            "observation": torch.from_numpy(self._obs.astype(np.float32)).reshape(*b, OBS_DIM),
             "terminated": f[..., 0:1],
             "truncated": f[..., 1:2],
             "done": f[..., 0:1] | f[..., 1:2],
@@ -120,10 +119,14 @@ class BimanualEnv(EnvBase):
             "unstable": f[..., 3:4],
         }
         if reward:
-            out["reward"] = torch.tensor(self._rew.reshape(*b, 1), dtype=torch.float32)
+            out["reward"] = torch.from_numpy(self._rew.astype(np.float32)).reshape(*b, 1)
         if self.expert_labels:
-            out["expert_action"] = torch.tensor(self._labels.reshape(*b, ACT_DIM), dtype=torch.float32)
-        return TensorDict(out, batch_size=b, device=self.device)
+            out["expert_action"] = torch.from_numpy(
+                self._labels.astype(np.float32)).reshape(*b, ACT_DIM)
+        if self.device.type != "cpu":  # TensorDict moves the entries there
+            return TensorDict(out, batch_size=b, device=self.device)
+        # every entry is built here on the CPU with the specs' shapes and dtypes: skip checks
+        return TensorDict._new_unsafe(out, batch_size=b, device=self.device)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = np.ones(self.n, dtype=bool)
@@ -140,28 +143,32 @@ class BimanualEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = validate_action(tensordict["action"].detach().cpu().numpy(), self.n)
-        for i, task in enumerate(self.tasks):
-            if self._flags[i, 0] or self._flags[i, 1]:
-                self._rew[i] = 0.0  # finished and not reset yet: hold still, stay done
-                continue
-            task.step(actions[i])
-            status = task.status(self.horizon)
-            self._flags[i] = status
-            if status.unstable:  # keep the last finite observation; charge the rest of the episode
-                self._rew[i] = task.worst_step_reward * (self.horizon - task.t + 1)
-                continue
-            self._obs[i] = task.observe()
-            self._rew[i] = task.reward()
-            if self.expert_labels:
-                self._labels[i] = self.experts[i].act()
+        finished = self._flags[:, 0] | self._flags[:, 1]
+        self._rew[finished] = 0.0  # finished and not reset yet: hold still, stay done
+        rows = np.flatnonzero(~finished)
+        if len(rows):
+            batch = self.batch
+            batch.step(actions[rows] if len(rows) < self.n else actions, rows)
+            self._flags[rows] = flags = batch.status(self.horizon, rows)
+            unstable = flags[:, 3]
+            if unstable.any():  # keep the last finite observation; charge the rest of the episode
+                bad = rows[unstable]
+                self._rew[bad, 0] = batch.worst_step_reward * (self.horizon - batch.t[bad] + 1)
+                rows = rows[~unstable]
+            if len(rows):
+                self._obs[rows] = batch.observe(rows)
+                self._rew[rows, 0] = batch.reward(rows)
+                if self.expert_labels:
+                    for i in rows:
+                        self._labels[i] = self.experts[i].act()
         return self._pack(reward=True)
 
     # ------------------------------------------------------------------------ extras
     def counters(self) -> dict[str, int]:
         """Running totals over all simulations: 6-D rotations that were invalid (mapped to the
         identity) and control steps whose OSC needed the singular-case pseudo-inverse."""
-        return {"invalid_rotations": sum(t.invalid_rotations for t in self.tasks),
-                "singular_steps": sum(t.osc.singular_steps for t in self.tasks)}
+        return {"invalid_rotations": int(self.batch.invalid_rotations.sum()),
+                "singular_steps": self.batch.osc.singular_steps}
 
     def render(self, index: int = 0, camera: str = "front", width: int | None = None,
                height: int | None = None) -> np.ndarray:

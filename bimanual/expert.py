@@ -313,11 +313,10 @@ class PathInsertionExpert:
         self.update_phase()
         dq, vel = self.clean_action()
         dq, vel = self.task.noise.action(dq, vel)
-        a = np.empty(ACT_DIM)
-        for i in range(2):
-            encode_6d(dq[i], a[9 * i:9 * i + 6])
-            a[9 * i + 6:9 * i + 9] = vel[i]
-        return a
+        a = np.empty((2, 9))
+        a[:, :6] = encode_6d(dq)
+        a[:, 6:] = vel
+        return a.reshape(ACT_DIM)
 
 
 def expert_episode(task: QuadInsert, expert: PathInsertionExpert, demo: OriginalDemo,

@@ -2,17 +2,15 @@
 
 6-D encoding of a rotation R = its first two columns, flattened row-major:
 [R00, R01, R10, R11, R20, R21]; the identity is [1, 0, 0, 1, 0, 0] (`IDENTITY_6D`).
-- `encode_6d(quat, out)`: quaternion -> R (MuJoCo) -> those six numbers.
-- `decode_6d(six, out) -> bool`: Gram-Schmidt back to a rotation, x = a1 / |a1|,
-  y = (a2 - (x . a2) x) / |...|, z = x cross y, R = [x y z], then R -> unit quaternion (MuJoCo).
-  A (near) all-zero first column (|a1| < 1e-9), or a second column parallel to it, defines no
-  rotation: `out` becomes the identity and the call returns False, so callers count it (never a
-  random rotation). Any scale or skew of a valid encoding decodes to the same rotation.
-These two are the only 6-D conversions: scalar on purpose, they run once per arm on every
-control step (for two 3-vectors scalar math is several times faster than numpy calls). They
-share a module scratch buffer: call them from one thread at a time, like the simulation.
-
-The quaternion helpers below are vectorised: they accept a leading batch shape.
+- `encode_6d(quat)`: unit quaternion -> R (MuJoCo's formula) -> those six numbers.
+- `decode_6d(six) -> (R, valid)`: Gram-Schmidt back to a rotation matrix, x = a1 / |a1|,
+  y = (a2 - (x . a2) x) / |...|, z = x cross y, R = [x y z]. A (near) all-zero first column
+  (|a1| < 1e-9), or a second column parallel to it, defines no rotation: R is the identity and
+  `valid` False, so callers count it (never a random rotation). Any scale or skew of a valid
+  encoding decodes to the same rotation.
+- `matrix_rotvec(R)`: axis * angle of rotation matrices (the controller's rotation error).
+All functions here are vectorised over leading batch dimensions: the batched environment
+decodes every simulation's action in one call.
 """
 from __future__ import annotations
 
@@ -23,45 +21,80 @@ import numpy as np
 
 IDENTITY_6D = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
-_MAT = np.empty(9)  # scratch of encode_6d / decode_6d
+_EYE = np.eye(3)
 
 
-def encode_6d(quat: np.ndarray, out: np.ndarray) -> None:
-    """6-D encoding of one unit quaternion (4,) into out (6,)."""
-    mat = _MAT
-    mujoco.mju_quat2Mat(mat, quat)
-    out[0], out[1], out[2], out[3], out[4], out[5] = mat[0], mat[1], mat[3], mat[4], mat[6], mat[7]
+def encode_6d(quat: np.ndarray) -> np.ndarray:
+    """6-D encodings (..., 6) of unit quaternions (..., 4)."""
+    q = np.asarray(quat, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (6,))
+    out[..., 0] = w * w + x * x - y * y - z * z
+    out[..., 1] = 2 * (x * y - w * z)
+    out[..., 2] = 2 * (x * y + w * z)
+    out[..., 3] = w * w - x * x + y * y - z * z
+    out[..., 4] = 2 * (x * z - w * y)
+    out[..., 5] = 2 * (y * z + w * x)
+    return out
 
 
-def decode_6d(six, out: np.ndarray) -> bool:
-    """Gram-Schmidt 6-D -> unit quaternion into out (4,); False (and the identity) when the six
-    numbers define no rotation. `six`: six floats (a list is fastest, an array works)."""
-    r00, r01, r10, r11, r20, r21 = six
-    n1 = math.sqrt(r00 * r00 + r10 * r10 + r20 * r20)
-    x0, x1, x2 = (r00 / n1, r10 / n1, r20 / n1) if n1 >= 1e-9 else (0.0, 0.0, 0.0)
-    dot = x0 * r01 + x1 * r11 + x2 * r21
-    y0, y1, y2 = r01 - dot * x0, r11 - dot * x1, r21 - dot * x2
-    n2 = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
-    if n1 < 1e-9 or n2 < 1e-9:
-        out[:] = IDENTITY_QUAT
-        return False
-    y0, y1, y2 = y0 / n2, y1 / n2, y2 / n2
-    _MAT[:] = (x0, y0, x1 * y2 - x2 * y1,
-               x1, y1, x2 * y0 - x0 * y2,
-               x2, y2, x0 * y1 - x1 * y0)
-    mujoco.mju_mat2Quat(out, _MAT)
-    return True
+def decode_6d(six: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gram-Schmidt: 6-D encodings (..., 6) -> (rotation matrices (..., 3, 3), valid (...));
+    an encoding that defines no rotation gives the identity and valid False."""
+    six = np.asarray(six, dtype=float)
+    a1, a2 = six[..., 0::2], six[..., 1::2]  # first and second column
+    n1 = np.sqrt((a1 * a1).sum(-1, keepdims=True))
+    x = a1 / np.maximum(n1, 1e-300)
+    y = a2 - (x * a2).sum(-1, keepdims=True) * x
+    n2 = np.sqrt((y * y).sum(-1, keepdims=True))
+    y = y / np.maximum(n2, 1e-300)
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    z = np.stack([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0], axis=-1)
+    R = np.stack([x, y, z], axis=-1)
+    valid = (n1[..., 0] >= 1e-9) & (n2[..., 0] >= 1e-9)
+    if not valid.all():
+        R[~valid] = _EYE
+    return R, valid
+
+
+def matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) of rotation matrices (..., 3, 3) (MuJoCo's conversion)."""
+    R = np.asarray(R, dtype=float)
+    flat = R.reshape(-1, 9)
+    out = np.empty((len(flat), 4))
+    for i, m in enumerate(flat):
+        mujoco.mju_mat2Quat(out[i], np.ascontiguousarray(m))
+    return out.reshape(R.shape[:-2] + (4,))
+
+
+def matrix_rotvec(R: np.ndarray) -> np.ndarray:
+    """Axis * angle (..., 3) of rotation matrices, angle in [0, pi]. The skew part gives it
+    directly up to 90 degrees; larger rotations (rare: actions are small deltas) go through
+    the quaternion, where the axis stays well defined up to pi."""
+    R = np.asarray(R, dtype=float)
+    skew = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                           R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    cos = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
+    sin = np.sqrt((skew * skew).sum(-1))
+    scale = np.arctan2(sin, cos) / np.maximum(sin, 1e-300)
+    out = skew * np.where(sin > 0, scale, 0.0)[..., None]
+    large = cos < 0
+    if large.any():
+        out[large] = quat_to_rotvec(matrix_to_quat(R[large]))
+    return out
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = np.moveaxis(np.asarray(a), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b), -1, 0)
-    return np.stack([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ], axis=-1)
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
+    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
+    return out
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:

@@ -1,23 +1,28 @@
 """The four-peg insertion task: action -> targets -> OSC, observation, reward, success, status.
 
-`QuadInsert` is the task logic on one simulation, written for speed (it is the hot path of
-every rollout). `QuadInsertTask` exposes the same logic as a dm_control composer `Task`
-(observables, reward, termination) for users of the dm_control ecosystem; the TorchRL
-adapter (`bimanual.env`) drives `QuadInsert` directly, without composer's per-step overhead.
+`QuadInsertBatch` is the task logic on n simulations at once, written for speed (it is the hot
+path of every rollout): per simulation only MuJoCo's own calls run (the controller's
+Jacobians, the physics step, copying the state it reads), and the action decoding, controller
+algebra, observation, reward and success run once, vectorised, for the whole batch.
+`QuadInsert` is one simulation's view of it with scalar fields (a batch of one of its own, or
+row i of a shared batch): the expert, the demo generator and the composer `Task` use it.
+`QuadInsertTask` exposes the same logic as a dm_control composer `Task` (observables, reward,
+termination) for users of the dm_control ecosystem; the TorchRL adapter (`bimanual.env`)
+drives `QuadInsertBatch` directly, without composer's per-step overhead.
 
 Observation (36 = 2 x 18, left arm first), per arm: 6-D rotation of q_goal * q^-1, goal minus
 flange position, cube root of (pin point - hole point), EWMA of world force and torque.
 Action (18), per arm: 6-D delta rotation, then a velocity (m/s); the targets are the measured
-pose advanced by the delta rotation and by dt * velocity. The 6-D conversions are
-`bimanual.rotations.encode_6d` / `decode_6d`; a rotation that decodes to nothing becomes the
-identity and is counted in `invalid_rotations`.
+pose advanced by the delta rotation and by dt * velocity, so the controller's pose error is
+(-dt * velocity, -rotvec(delta)) exactly. The 6-D conversions are `bimanual.rotations`; a
+rotation that decodes to nothing becomes the identity and is counted in `invalid_rotations`.
 
 Success: every pin point within tol_xy (per axis) and tol_z of its hole point, tested on the
 true state after every control step; once reached it holds for the rest of the episode.
-Status (`QuadInsert.status(horizon)`, the one rule both adapters end episodes by):
-terminated = success or unstable (the physics diverged); truncated = t >= horizon and not
-terminated. How the expert moves between its phases is the expert's business
-(`bimanual.expert`): the task only reports the state.
+Status (`status(horizon)`, the one rule both adapters end episodes by): terminated = success
+or unstable (the physics diverged); truncated = t >= horizon and not terminated. How the
+expert moves between its phases is the expert's business (`bimanual.expert`): the task only
+reports the state.
 """
 from __future__ import annotations
 
@@ -32,11 +37,12 @@ from bimanual.config import EnvConfig
 from bimanual.controller import OperationalSpaceController
 from bimanual.course import OriginalDemo
 from bimanual.noise import NoiseModel
-from bimanual.rotations import decode_6d, encode_6d
+from bimanual.rotations import decode_6d, encode_6d, matrix_rotvec, quat_conj, quat_mul
 from bimanual.scene import Scene
 from bimanual.sim import Simulation
 
 OBS_DIM, ACT_DIM = 36, 18
+_ROT_IDX = np.r_[0:6, 9:15]
 _VEL_IDX = np.array([6, 7, 8, 15, 16, 17])
 
 
@@ -49,153 +55,286 @@ class Status(NamedTuple):
     unstable: bool
 
 
-class QuadInsert:
-    """Episode logic on one `Simulation`. Not thread-safe; one instance per simulation."""
+class QuadInsertBatch:
+    """Episode logic on n simulations of one scene; `rows` (int arrays) pick the ones a call
+    acts on, in order. Not thread-safe."""
 
-    def __init__(self, sim: Simulation, cfg: EnvConfig, rng: np.random.Generator):
-        self.sim = sim
-        self.cfg = cfg
-        self.rng = rng
-        self.osc = OperationalSpaceController(sim, cfg.controller)
-        self.noise = NoiseModel(cfg.noise, rng)
+    def __init__(self, sims: list[Simulation], cfg: EnvConfig, rngs: list[np.random.Generator]):
+        self.sims, self.cfg, self.n = list(sims), cfg, len(sims)
+        self.osc = OperationalSpaceController(self.sims, cfg.controller)
+        self.noises = [NoiseModel(cfg.noise, rng) for rng in rngs]
+        self.noisy_obs = not self.noises[0].obs_off
         g = cfg.scene.gripper
         self.grip_force = g.close_force * (cfg.noise.strong_grip_factor if cfg.noise.strong_grip
                                            else 1.0)
         s = cfg.task.success
         self._pin_local = np.array([[x, y, s.seated_dz] for x, y in s.points])
         self._hole_local = np.array([[x, y, 0.0] for x, y in s.points])
-        self.demo: OriginalDemo | None = None
-        self.t = 0
-        self.ewma = np.zeros((2, 6))
-        self.success = False
-        self.unstable = False
-        self.invalid_rotations = 0
-        self._tq = np.zeros((2, 4))
-        self._dq = np.zeros((2, 4))
-        self._obs = np.zeros(OBS_DIM)
-        self._tmpq = np.zeros(4)
-        self._q = np.zeros(4)
-        self._terms = np.zeros((2, 6))
         r = cfg.task.reward
         self._scales = np.array([r.pos_scale] * 3 + [r.quat_scale] * 3)
         # the reward's minimum per step: every exp term 0, both arms' time penalty
         self.worst_step_reward = -2.0 * r.time_penalty
+        n, sim = self.n, self.sims[0]
+        self.rows_all = np.arange(n)
+        self.demos: list[OriginalDemo | None] = [None] * n
+        self.t = np.zeros(n, dtype=np.int64)
+        self.success = np.zeros(n, dtype=bool)
+        self.unstable = np.zeros(n, dtype=bool)
+        self.invalid_rotations = np.zeros(n, dtype=np.int64)
+        self.ewma = np.zeros((n, 2, 6))
+        self.wrench = np.zeros((n, 2, 6))  # measured, world frame
+        self.pins = np.zeros((n, len(s.points), 3))  # key points, true state
+        self.holes = np.zeros((n, len(s.points), 3))
+        self.last_error = np.zeros((n, 12))  # the controller's saturated pose error
+        self._ref = np.zeros((n, 2, 7))  # reference course row at t, per arm (pos, quat)
+        self._goal = np.zeros((n, 2, 7))
+        # copies of the MjData arrays the batched code reads, refreshed after every step
+        d = sim.data
+        self._xpos = np.zeros((n,) + d.xpos.shape)
+        self._xquat = np.zeros((n,) + d.xquat.shape)
+        self._xmat = np.zeros((n,) + d.xmat.shape)
+        self._site_xmat = np.zeros((n,) + d.site_xmat.shape)
+        self._sensor = np.zeros((n,) + d.sensordata.shape)
+        self._fb = np.array(sim.flange_bodies)
+        self._sites = np.array(sim.ft_sites)
+        self._force_idx = np.array([np.arange(a, a + 3) for a in sim.force_adr])
+        self._torque_idx = np.array([np.arange(a, a + 3) for a in sim.torque_adr])
+        self._divergence = np.array(Simulation._DIVERGENCE)
+        self._n_substeps = cfg.scene.physics.n_substeps
+        self._dt = sim.control_dt
+
+    def view(self, i: int) -> QuadInsert:
+        """Simulation i as a `QuadInsert` (shares this batch's state)."""
+        return QuadInsert(batch=self, index=i)
+
+    def _sel(self, rows: np.ndarray):
+        """Index for the batch arrays: a slice (no copy) when `rows` is every simulation."""
+        return slice(None) if len(rows) == self.n else rows
 
     # ---------------------------------------------------------------------------- episode
-    def reset(self, demo: OriginalDemo) -> np.ndarray:
+    def reset(self, i: int, demo: OriginalDemo) -> np.ndarray:
+        """Start simulation i from a demo's post-grasp state; returns its observation."""
         if demo.grasp_state is None:
             raise ValueError(f"original demo (seed {demo.seed}) has no saved post-grasp state; "
                              "build its start state with bimanual.demos before using it")
-        self.demo = demo
-        self.sim.set_state(demo.grasp_state)
-        self.t = 0
-        self.success = False
-        self.unstable = False
-        self.noise.new_episode()
-        self._refresh()
-        self.ewma = self.noise.wrench(self._wrench)
-        return self.observe()
+        sim = self.sims[i]
+        sim.set_state(demo.grasp_state)
+        sim.set_gripper_force(self.grip_force)
+        self.t[i] = 0
+        self.success[i] = self.unstable[i] = False
+        self.use_demo(i, demo)
+        self.noises[i].new_episode()
+        rows = np.array([i])
+        self.refresh(rows)
+        self.ewma[i] = self.noises[i].wrench(self.wrench[i])
+        return self.observe(rows)[0]
 
-    def _refresh(self) -> None:
-        """Read what several consumers need once per physics step: wrench and key points."""
-        self._wrench = self.sim.wrench_world()
-        self._pins, self._holes = self.key_points()
+    def use_demo(self, i: int, demo: OriginalDemo) -> None:
+        """Simulation i follows `demo`'s course (goal and time-indexed reference) from now on."""
+        self.demos[i] = demo
+        self._goal[i] = demo.course[-2].reshape(2, 7)
+        self._ref[i] = demo.course[min(self.t[i], len(demo.course) - 1)].reshape(2, 7)
+
+    def refresh(self, rows: np.ndarray) -> None:
+        """Read the simulations' current state (after a step, a reset or an outside edit):
+        the MjData copies, then the measured wrench and the key points, once for all rows."""
+        for i in rows:
+            self._gather(i)
+        self._derive(rows)
+
+    def _gather(self, i: int) -> None:
+        d = self.sims[i].data
+        self._xpos[i] = d.xpos
+        self._xquat[i] = d.xquat
+        self._xmat[i] = d.xmat
+        self._site_xmat[i] = d.site_xmat
+        self._sensor[i] = d.sensordata
+
+    def _derive(self, rows: np.ndarray) -> None:
+        sel = self._sel(rows)
+        sd = self._sensor[sel]
+        rot = self._site_xmat[sel][:, self._sites].reshape(-1, 2, 3, 3)
+        self.wrench[sel] = np.concatenate(
+            [rot @ sd[:, self._force_idx][..., None], rot @ sd[:, self._torque_idx][..., None]],
+            axis=2)[..., 0]
+        sim = self.sims[0]
+        xpos, xmat = self._xpos[sel], self._xmat[sel]
+        peg, obj = sim.peg_body, sim.object_body
+        self.pins[sel] = xpos[:, None, peg] + self._pin_local @ xmat[:, peg].reshape(-1, 3, 3).transpose(0, 2, 1)
+        self.holes[sel] = xpos[:, None, obj] + self._hole_local @ xmat[:, obj].reshape(-1, 3, 3).transpose(0, 2, 1)
+
+    def step(self, actions: np.ndarray, rows: np.ndarray) -> None:
+        """One control step of 18-D actions (k, 18) (validated by the caller) on `rows`."""
+        self.command(actions, rows)
+        for i in rows:
+            sim = self.sims[i]
+            mujoco.mj_step(sim.model, sim.data, self._n_substeps)
+        self.after_physics(rows)
+
+    def command(self, actions: np.ndarray, rows: np.ndarray) -> None:
+        """Decode the actions into pose errors and write the OSC torques (held for the
+        substeps): target = measured pose advanced by the delta rotation and dt * velocity."""
+        R, valid = decode_6d(actions[:, _ROT_IDX].reshape(-1, 2, 6))
+        self.invalid_rotations[rows] += (~valid).sum(1)
+        vel = actions[:, _VEL_IDX].reshape(-1, 2, 3)
+        err = self.osc.saturate(-self._dt * vel, -matrix_rotvec(R))
+        self.last_error[self._sel(rows)] = err
+        self.osc.apply(err, self.wrench[self._sel(rows)].reshape(-1, 12), rows)
+
+    def after_physics(self, rows: np.ndarray) -> None:
+        """After the substeps: count the step, then read the new state once (wrench, key points,
+        force EWMA, success). A step that diverged only marks the simulation unstable."""
+        self.t[rows] += 1
+        stable = []
+        for i in rows:
+            d = self.sims[i].data
+            if d.warning.number[self._divergence].any() or not np.isfinite(d.qvel).all():
+                self.unstable[i] = True
+                continue
+            stable.append(i)
+            self._gather(i)
+            course = self.demos[i].course
+            self._ref[i] = course[min(self.t[i], len(course) - 1)].reshape(2, 7)
+        if not stable:
+            return
+        rows = np.array(stable) if len(stable) < len(rows) else rows
+        self._derive(rows)
+        sel = self._sel(rows)
+        w = self.wrench[sel]
+        if self.noisy_obs:
+            w = np.stack([self.noises[i].wrench(w[k]) for k, i in enumerate(rows)])
+        self.ewma[sel] += self.cfg.task.ewma_alpha * (w - self.ewma[sel])
+        self.success[sel] |= self.inserted(rows)
+
+    def status(self, horizon: int, rows: np.ndarray) -> np.ndarray:
+        """(k, 4) bool: terminated, truncated, success, unstable (the `Status` fields)."""
+        sel = self._sel(rows)
+        success, unstable = self.success[sel], self.unstable[sel]
+        done = success | unstable
+        return np.stack([done, (self.t[sel] >= horizon) & ~done, success, unstable], axis=1)
+
+    # ------------------------------------------------------------------------ features
+    def inserted(self, rows: np.ndarray) -> np.ndarray:
+        """Every pin point within tol_xy (per axis) and tol_z of its hole point, true state."""
+        s = self.cfg.task.success
+        sel = self._sel(rows)
+        e = np.abs(self.pins[sel] - self.holes[sel])
+        return (e[..., :2] < s.tol_xy).all((1, 2)) & (e[..., 2] < s.tol_z).all(1)
+
+    def observe(self, rows: np.ndarray) -> np.ndarray:
+        """(k, 36) observations of `rows` (with the observation noise)."""
+        sel = self._sel(rows)
+        pos = self._xpos[sel][:, self._fb]
+        quat = self._xquat[sel][:, self._fb]
+        peg = np.cbrt(self.pins[sel] - self.holes[sel])
+        if self.noisy_obs:
+            for k, i in enumerate(rows):
+                pos[k], quat[k] = self.noises[i].flange(pos[k], quat[k])
+                peg[k] = self.noises[i].peg_features(peg[k])
+        goal = self._goal[sel]
+        obs = np.empty((len(rows), 2, 18))
+        obs[..., 0:6] = encode_6d(quat_mul(goal[..., 3:], quat_conj(quat)))
+        obs[..., 6:9] = goal[..., :3] - pos
+        obs[..., 9:12] = peg
+        obs[..., 12:18] = self.ewma[sel]
+        return obs.reshape(-1, OBS_DIM)
+
+    def reward(self, rows: np.ndarray) -> np.ndarray:
+        """(k,) per arm: mean of exp(-s_p dx_i^2) and exp(-s_q v_j^2) minus the time penalty;
+        summed over arms, plus the bonus on success (paper eq. R(s, t), ref §4.7)."""
+        r = self.cfg.task.reward
+        sel = self._sel(rows)
+        ref = self._ref[sel]
+        terms = np.empty((len(rows), 2, 6))
+        terms[..., :3] = self._xpos[sel][:, self._fb] - ref[..., :3]
+        terms[..., 3:] = quat_mul(ref[..., 3:], quat_conj(self._xquat[sel][:, self._fb]))[..., 1:]
+        shaped = np.exp(-self._scales * terms * terms).sum((1, 2)) / 6.0 - 2 * r.time_penalty
+        return shaped + np.where(self.success[sel], r.success_bonus, 0.0)
+
+
+class QuadInsert:
+    """One simulation's task: `QuadInsert(sim, cfg, rng)` (a batch of one of its own) or
+    `batch.view(i)`. Fields are scalars; calls act on this simulation only."""
+
+    def __init__(self, sim: Simulation | None = None, cfg: EnvConfig | None = None,
+                 rng: np.random.Generator | None = None, *, batch: QuadInsertBatch | None = None,
+                 index: int = 0):
+        self.batch = batch or QuadInsertBatch([sim], cfg, [rng or np.random.default_rng()])
+        self.i = index
+        self._rows = np.array([index])
+        b = self.batch
+        self.sim, self.cfg, self.osc = b.sims[index], b.cfg, b.osc
+        self.worst_step_reward = b.worst_step_reward
+        self._pin_local, self._hole_local = b._pin_local, b._hole_local
+
+    # state of this row, as scalars / (2, k) views
+    noise = property(lambda self: self.batch.noises[self.i])
+    demo = property(lambda self: self.batch.demos[self.i],
+                    lambda self, demo: self.batch.use_demo(self.i, demo))
+    invalid_rotations = property(lambda self: int(self.batch.invalid_rotations[self.i]))
+
+    def _field(name):  # noqa: N805  (a property factory used in the class body)
+        def get(self):
+            v = getattr(self.batch, name)[self.i]
+            return v.item() if np.ndim(v) == 0 else v
+
+        def put(self, value):
+            getattr(self.batch, name)[self.i] = value
+        return property(get, put)
+
+    t = _field("t")
+    success = _field("success")
+    unstable = _field("unstable")
+    ewma = _field("ewma")
+    _pins = _field("pins")
+    _holes = _field("holes")
+    del _field
+
+    @property
+    def rng(self) -> np.random.Generator:
+        return self.noise.rng
+
+    @rng.setter
+    def rng(self, rng: np.random.Generator) -> None:
+        self.noise.rng = rng
+
+    def reset(self, demo: OriginalDemo) -> np.ndarray:
+        return self.batch.reset(self.i, demo)
 
     def step(self, action: np.ndarray) -> None:
         """One control step of an 18-D action (validated by the caller)."""
-        self.command(action)
-        self.sim.step()
-        self.after_physics()
+        self.batch.step(np.reshape(action, (1, ACT_DIM)), self._rows)
 
     def command(self, action: np.ndarray) -> None:
-        """Decode the action into flange targets and write the OSC torques (held for the
-        substeps): targets = measured pose advanced by the delta rotation and dt * velocity."""
-        a, dq = action.tolist(), self._dq
-        for i in range(2):
-            if not decode_6d(a[9 * i:9 * i + 6], dq[i]):
-                self.invalid_rotations += 1
-        self.command_targets(dq, action[_VEL_IDX].reshape(2, 3))
-
-    def command_targets(self, dquat: np.ndarray, velocity: np.ndarray) -> None:
-        sim = self.sim
-        d = sim.data
-        fb = sim.flange_bodies
-        tp = d.xpos[fb] + sim.control_dt * velocity
-        for i in range(2):
-            mujoco.mju_mulQuat(self._tq[i], dquat[i], d.xquat[fb[i]])
-        self.osc.compute(tp, self._tq, self._wrench)
-        sim.set_gripper_force(self.grip_force)
+        self.batch.command(np.reshape(action, (1, ACT_DIM)), self._rows)
 
     def after_physics(self) -> None:
-        """After the substeps: count the step, then read the new state once (wrench, key points,
-        force EWMA, success). A step that diverged only marks the task unstable."""
-        self.t += 1
-        if self.sim.is_unstable():
-            self.unstable = True
-            return
-        self._refresh()
-        a = self.cfg.task.ewma_alpha
-        self.ewma += a * (self.noise.wrench(self._wrench) - self.ewma)
-        self._update_success()
+        self.batch.after_physics(self._rows)
+
+    def _refresh(self) -> None:
+        self.batch.refresh(self._rows)
+
+    def status(self, horizon: int) -> Status:
+        """The episode's status after the last control step, for an episode of `horizon` steps."""
+        return Status(*(bool(x) for x in self.batch.status(horizon, self._rows)[0]))
+
+    def inserted(self) -> bool:
+        return bool(self.batch.inserted(self._rows)[0])
 
     def _update_success(self) -> None:
         """Success is reached by an insertion and kept for the rest of the episode."""
         if self.inserted():
             self.success = True
 
-    def status(self, horizon: int) -> Status:
-        """The episode's status after the last control step, for an episode of `horizon` steps."""
-        done = self.success or self.unstable
-        return Status(done, self.t >= horizon and not done, self.success, self.unstable)
-
-    # ------------------------------------------------------------------------ features
     def key_points(self):
         """(pin points (2, 3), hole points (2, 3)) in the world frame, true state."""
-        d = self.sim.data
-        pegs = self.sim.peg_body
-        obj = self.sim.object_body
-        pins = d.xpos[pegs] + self._pin_local @ d.xmat[pegs].reshape(3, 3).T
-        holes = d.xpos[obj] + self._hole_local @ d.xmat[obj].reshape(3, 3).T
-        return pins, holes
-
-    def inserted(self) -> bool:
-        """Every pin point within tol_xy (per axis) and tol_z of its hole point, true state."""
-        s = self.cfg.task.success
-        e = np.abs(self._pins - self._holes)
-        return bool((e[:, :2] < s.tol_xy).all() and (e[:, 2] < s.tol_z).all())
+        return self._pins.copy(), self._holes.copy()
 
     def observe(self) -> np.ndarray:
-        sim = self.sim
-        obs = self._obs
-        pos, quat = self.noise.flange(sim.data.xpos[sim.flange_bodies], sim.data.xquat[sim.flange_bodies])
-        gp, gq = self.demo.goal_pos, self.demo.goal_quat
-        peg = self.noise.peg_features(np.cbrt(self._pins - self._holes))
-        q = np.empty(4)
-        for i in range(2):
-            o = 18 * i
-            mujoco.mju_negQuat(self._tmpq, quat[i])
-            mujoco.mju_mulQuat(q, gq[i], self._tmpq)
-            encode_6d(q, obs[o:o + 6])
-            obs[o + 6:o + 9] = gp[i] - pos[i]
-            obs[o + 9:o + 12] = peg[i]
-            obs[o + 12:o + 18] = self.ewma[i]
-        return obs.copy()
+        return self.batch.observe(self._rows)[0]
 
     def reward(self) -> float:
-        """Per arm: mean of exp(-s_p dx_i^2) and exp(-s_q v_j^2) minus the time penalty; summed
-        over arms, plus the bonus on success (paper eq. R(s, t), ref §4.7)."""
-        r = self.cfg.task.reward
-        d = self.sim.data
-        ref_p, ref_q = self.demo.reference(self.t)
-        q = self._q
-        terms = self._terms
-        for i, b in enumerate(self.sim.flange_bodies):
-            mujoco.mju_negQuat(self._tmpq, d.xquat[b])
-            mujoco.mju_mulQuat(q, ref_q[i], self._tmpq)
-            terms[i, :3] = d.xpos[b] - ref_p[i]
-            terms[i, 3:] = q[1:]
-        shaped = np.exp(-self._scales * terms * terms).sum() / 6.0 - 2 * r.time_penalty
-        return float(shaped + (r.success_bonus if self.success else 0.0))
+        return float(self.batch.reward(self._rows)[0])
 
 
 class QuadInsertTask(composer.Task):

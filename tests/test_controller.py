@@ -52,6 +52,7 @@ def test_holding_still_while_grasping_drifts_less_than_1mm(cfg, demos):
 def test_singular_fallback_is_finite(cfg):
     sim = Simulation(cfg.scene)
     osc = OperationalSpaceController(sim, cfg.controller)
-    osc._J[:] = 0.0
-    y = osc._solve_lambda(np.ones(12))  # J = 0: J M^-1 J^T is singular
+    A = np.stack([np.eye(12), np.zeros((12, 12)), np.eye(12)])  # the middle one is singular
+    y = osc._solve_lambda(A, np.ones((3, 12)))
     assert np.isfinite(y).all() and osc.singular_steps == 1
+    assert np.array_equal(y[[0, 2]], np.ones((2, 12)))  # the others solved as usual

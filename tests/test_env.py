@@ -110,7 +110,7 @@ def test_all_zero_rotation_maps_to_identity_and_is_counted(env):
     before = task.invalid_rotations
     env.step(TensorDict({"action": torch.zeros(18)}, []))
     assert task.invalid_rotations == before + 2
-    assert np.allclose(task._dq, [[1, 0, 0, 0], [1, 0, 0, 0]])
+    assert np.array_equal(task.batch.last_error[0].reshape(2, 2, 3)[:, 1], np.zeros((2, 3)))
 
 
 def test_unknown_noise_level_names_the_valid_ones():

@@ -3,20 +3,18 @@ import math
 
 import numpy as np
 
-from bimanual.rotations import (IDENTITY_6D, decode_6d, encode_6d, quat_mul, quat_normalize,
-                                quat_to_mat, yaw_quat)
+from bimanual.rotations import (IDENTITY_6D, decode_6d, encode_6d, matrix_rotvec, matrix_to_quat,
+                                quat_mul, quat_normalize, quat_to_mat, quat_to_rotvec,
+                                rotvec_to_quat, yaw_quat)
 
 
 def _encode(q):
-    out = np.empty(6)
-    encode_6d(q, out)
-    return out
+    return encode_6d(np.asarray(q, dtype=float))
 
 
 def _decode(six):
-    out = np.empty(4)
-    ok = decode_6d(six, out)
-    return out, ok
+    R, ok = decode_6d(np.asarray(six, dtype=float))
+    return matrix_to_quat(R), bool(ok)
 
 
 def test_identity_and_a_yaw_by_hand():
@@ -40,8 +38,21 @@ def test_round_trip_and_gram_schmidt(rng):
     skew = np.stack([3.0 * x[:, 0], 0.5 * x[:, 1] + 0.7 * x[:, 0]], axis=1).reshape(6)
     back, ok = _decode(skew)
     assert ok and np.allclose(quat_to_mat(back), quat_to_mat(q[0]), atol=1e-12)
-    # lists (the hot path's input) and arrays decode alike, bit for bit
-    assert np.array_equal(_decode(skew.tolist())[0], back)
+    # a batch decodes each row exactly as alone
+    R, ok = decode_6d(encode_6d(q))
+    assert ok.all() and np.array_equal(R[7], decode_6d(encode_6d(q[7]))[0])
+
+
+def test_matrix_rotvec_small_and_large_angles(rng):
+    # up to 90 degrees from the skew part, beyond through the quaternion; both agree with
+    # the quaternion's own axis-angle, up to pi
+    axes = quat_normalize(rng.normal(size=(200, 3)))
+    angles = rng.uniform(0.0, np.pi, 200)
+    angles[:3] = [0.0, 1e-9, np.pi - 1e-7]
+    rv = axes * angles[:, None]
+    q = rotvec_to_quat(rv)
+    got = matrix_rotvec(quat_to_mat(q))
+    assert np.allclose(got, quat_to_rotvec(q), atol=1e-7)
 
 
 def test_zero_6d_is_identity_and_flagged():
@@ -62,7 +73,9 @@ def test_task_counts_invalid_rotations(cfg):
     action = np.zeros(18)
     action[9:15] = IDENTITY_6D  # left all-zero, right the identity
     task.command(action)
-    assert task.invalid_rotations == 1 and np.array_equal(task._dq, [[1, 0, 0, 0], [1, 0, 0, 0]])
+    # the invalid one is counted and commands no rotation, like the identity beside it
+    err = task.batch.last_error[0].reshape(2, 2, 3)
+    assert task.invalid_rotations == 1 and np.array_equal(err[:, 1], np.zeros((2, 3)))
 
 
 def test_quat_mul_composes_yaws():
