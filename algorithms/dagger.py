@@ -2,7 +2,10 @@
 
 Each round rolls the current policy out in the training env with beta-mixed actions
 a = beta * a_expert + (1 - beta) * a_novice (a convex combination, novice actions sampled from
-the acting policy module), through a TorchRL collector. Every visited state is labelled with
+the acting policy module), through a TorchRL collector made once per run: in this process
+(`workers: 1`, one batched env) or a `MultiSyncCollector` of `workers` processes, one batched
+env each, whose policy copies receive the refitted weights and the round's beta every round
+(`update_policy_weights_`) and are reseeded per round. Every visited state is labelled with
 the two-stage expert's action (with the env's action noise); the labelled states are
 `extend`ed into the aggregate replay buffer, and the policy is refitted on the whole aggregate
 (`epochs` shuffled passes, minibatch 256, Adam 5e-5; `budget=cpu` caps the minibatches per
@@ -11,14 +14,16 @@ the normaliser.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.collectors import Collector
+from torch import nn
+from torchrl.collectors import Collector, MultiSyncCollector
 
-from algorithms.common.base import register
+from algorithms.common.base import AlgoConfigError, register
 from algorithms.common.data import aggregate_buffer, buffer_state, load_buffer_state
 from algorithms.common.gaussian import GaussianImitator, GaussianImitatorConfig
 from bimanual.seeding import Purpose
@@ -28,7 +33,8 @@ from bimanual.seeding import Purpose
 class DAggerConfig(GaussianImitatorConfig):
     name: str = "dagger"
     rounds: int = 40
-    rollouts_per_round: int = 16   # beta-mixed training rollouts per round (one batched env)
+    rollouts_per_round: int = 16   # beta-mixed training rollouts per round
+    workers: int = 1               # collector processes, one batched env each (1: this process)
     epochs: int = 64               # refit epochs over the aggregate per round
     max_updates_per_round: int | None = None  # cap on refit minibatches (budget=cpu sets one)
     batch_size: int = 256
@@ -42,7 +48,11 @@ class DAggerConfig(GaussianImitatorConfig):
 
     def validate(self) -> None:
         super().validate()
-        self.need_positive("rounds", "rollouts_per_round", "epochs")
+        self.need_positive("rounds", "rollouts_per_round", "epochs", "workers")
+        if self.rollouts_per_round % self.workers:
+            raise AlgoConfigError(
+                f"algo.rollouts_per_round={self.rollouts_per_round} must be a multiple of "
+                f"algo.workers={self.workers} (each process steps the same number of rollouts)")
         if self.max_updates_per_round is not None:
             self.need_positive("max_updates_per_round")
         self.need_range("beta0", 0.0, 1.0)
@@ -51,19 +61,39 @@ class DAggerConfig(GaussianImitatorConfig):
 
 class BetaMixture(TensorDictModuleBase):
     """The acting policy module, mixed with the expert's label: writes
-    beta * expert_action + (1 - beta) * (the policy's action)."""
+    beta * expert_action + (1 - beta) * (the policy's action). `beta` is a buffer, so a
+    collector's weight update carries each round's value to its worker copies."""
 
     in_keys = ["observation", "expert_action"]
     out_keys = ["action"]
 
     def __init__(self, policy: TensorDictModuleBase, beta: float):
         super().__init__()
-        self.policy, self.beta = policy, beta
+        self.policy = policy
+        self.register_buffer("beta", torch.tensor(float(beta)))
 
     @torch.no_grad()
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         novice = self.policy(td)["action"]
         return td.set("action", self.beta * td["expert_action"] + (1.0 - self.beta) * novice)
+
+
+class WorkerNovice(TensorDictModuleBase):
+    """The novice as a collector worker's module: the normaliser and Gaussian policy as
+    submodules (their weights travel with `update_policy_weights_`), sampling with the
+    worker's torch RNG, which the collector reseeds every round."""
+
+    in_keys = ["observation"]
+    out_keys = ["action"]
+
+    def __init__(self, norm: nn.Module, net: nn.Module, deterministic: bool):
+        super().__init__()
+        self.norm, self.net, self.deterministic = norm, net, deterministic
+
+    @torch.no_grad()
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        obs = td.get("observation").float()
+        return td.set("action", self.net.act(self.norm(obs), self.deterministic))
 
 
 @register
@@ -77,35 +107,71 @@ class DAgger(GaussianImitator):
         super().__init__(cfg, ctx)
         self._build_policy(ctx.dataset.data["observation"])
         self.total_steps = int(cfg.rounds)
-        self._env = None
+        self._env = self._collector = self._iterator = self._mixture = None
         self._acting = self.policy()
         self.buffer = None  # sized on first use: rounds x rollouts x the env's horizon
 
     def beta(self, round_index: int) -> float:
         return self.cfg.beta0 * self.cfg.beta_decay ** round_index
 
-    def _ensure_env(self):
-        if self._env is None:
+    def _ensure_collector(self):
+        """The run's collector (made once; workers start once per run, not per round)."""
+        if self._collector is None:
             cfg = self.cfg
-            self._env = self.ctx.make_env(cfg.rollouts_per_round, expert_labels=True)
-            size = cfg.rounds * cfg.rollouts_per_round * self._env.horizon
+            per_worker = cfg.rollouts_per_round // cfg.workers
+            if cfg.workers == 1:
+                self._env = self.ctx.make_env(per_worker, expert_labels=True)
+                self._mixture = BetaMixture(self._acting, cfg.beta0)
+                self._collector = Collector(
+                    self._env, self._mixture, frames_per_batch=cfg.rollouts_per_round * self.horizon,
+                    total_frames=-1, reset_at_each_iter=True, auto_register_policy_transforms=False)
+            else:
+                on_cpu = self.device.type == "cpu"  # the workers' copy lives on the CPU
+                norm, net = ((self.norm, self.net) if on_cpu else
+                             (copy.deepcopy(self.norm).cpu(), copy.deepcopy(self.net).cpu()))
+                self._mixture = BetaMixture(WorkerNovice(norm, net, self.cfg.deterministic_eval),
+                                            cfg.beta0)
+                self._collector = MultiSyncCollector(
+                    [self.ctx.env_factory(per_worker, True)] * cfg.workers, self._mixture,
+                    frames_per_batch=cfg.rollouts_per_round * self.horizon, total_frames=-1,
+                    reset_at_each_iter=True, cat_results="stack")
+            self._iterator = iter(self._collector)
+        return self._collector
+
+    def _ensure_buffer(self):
+        if self.buffer is None:
+            size = self.cfg.rounds * self.cfg.rollouts_per_round * self.horizon
             self.buffer = aggregate_buffer(size, self.gen)
-        return self._env
+        return self.buffer
+
+    @property
+    def horizon(self) -> int:
+        return self.ctx.train_horizon
 
     def collect(self, round_index: int):
         """One round of beta-mixed rollouts: a flat TensorDict of the visited `observation`s,
         the executed (mixed) `action`s and the expert's label `expert_action` for each state."""
         cfg = self.cfg
-        env = self._ensure_env()
-        env.reseed(self.ctx.seed_stream(Purpose.COLLECTION, round_index))
-        self._acting.reset(cfg.rollouts_per_round, self.ctx.torch_seed(Purpose.COLLECTION, round_index, 1))
-        frames = cfg.rollouts_per_round * env.horizon
-        collector = Collector(env, BetaMixture(self._acting, self.beta(round_index)),
-                              frames_per_batch=frames, total_frames=frames,
-                              reset_at_each_iter=True, auto_register_policy_transforms=False)
-        batch = next(iter(collector)).reshape(-1)
-        collector.shutdown()
-        return batch.select("observation", "action", "expert_action")
+        collector = self._ensure_collector()
+        self._mixture.beta.fill_(self.beta(round_index))
+        seed = self.ctx.torch_seed(Purpose.COLLECTION, round_index)
+        if cfg.workers == 1:
+            self._env.reseed(self.ctx.seed_stream(Purpose.COLLECTION, round_index))
+            self._acting.reset(cfg.rollouts_per_round, self.ctx.torch_seed(Purpose.COLLECTION, round_index, 1))
+        else:
+            novice = self._mixture.policy
+            if novice.net is not self.net:  # refresh the CPU copy from the trained modules
+                novice.norm.load_state_dict(self.norm.state_dict())
+                novice.net.load_state_dict(self.net.state_dict())
+            collector.update_policy_weights_()
+            collector.set_seed(seed % 2**32)  # workers seed their env, torch and numpy with it
+        batch = next(self._iterator)
+        return batch.reshape(-1).select("observation", "action", "expert_action")
+
+    def close(self) -> None:
+        if self._collector is not None:
+            self._collector.shutdown()
+            self._collector = None
 
     def fit(self) -> float:
         """`epochs` shuffled passes over the aggregate (without replacement), capped at
@@ -127,7 +193,7 @@ class DAgger(GaussianImitator):
         return last
 
     def train_until(self, step: int) -> None:
-        self._ensure_env()
+        self._ensure_buffer()
         while self.step < step:
             batch = self.collect(self.step)
             self.ctx.progress(self.step + 0.5)
@@ -139,10 +205,10 @@ class DAgger(GaussianImitator):
                           "train/aggregate": len(self.buffer)}, self.step)
 
     def state_dict(self) -> dict:
-        self._ensure_env()
+        self._ensure_buffer()
         return dict(super().state_dict(), buffer=buffer_state(self.buffer, self.gen, with_data=True))
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
-        self._ensure_env()
+        self._ensure_buffer()
         load_buffer_state(self.buffer, self.gen, state["buffer"])

@@ -20,8 +20,10 @@ from tensordict import TensorDict
 
 from bimanual.config import load_env_config
 
-TARGETS = {"env_ms_per_step": 0.5, "ratio_env_to_raw": 1.5, "reset_ms": 20.0,
-           "controller_us_per_call": 60.0}
+# SPEC §8: ratios to the physics measured beside them (absolute times vary run to run)
+TARGETS = {"ratio_env_to_raw": 2.5, "batched10_ratio_env_to_raw": 1.5,
+           "batched32_ratio_env_to_raw": 1.5, "reset_ms": 20.0}
+AIMS = {"batched10_ratio_env_to_raw": 1.2, "batched32_ratio_env_to_raw": 1.2}
 
 
 def machine() -> dict:
@@ -79,6 +81,7 @@ class _Recorded:
             t.sim.set_state(state)
             t.t, t.ewma, e.inserting = step, ewma.copy(), phase
             t.success = t.unstable = False
+            t._refresh()
         self.env._flags[:] = False
 
     def raw(self) -> float:
@@ -142,14 +145,15 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
         "expert_us_per_call": _best_of(expert_call, repeats) * 1e6,
         "contacts_in_measured_state": int(sim.data.ncon),
     }
-    # a batched env (batch [10]), as evaluation and collection use it: per-simulation cost
-    benv = make_env("zero_noise", seed=0, num_envs=10, progress=False, demos=env.demos)
-    brec = _Recorded(benv, steps // 2, warmup)
-    braw = _best_of(brec.raw, repeats)
-    benv_s = _best_of(brec.stepped, repeats)
-    out.update({"batched10_raw_ms_per_sim_step": braw * 1e3,
-                "batched10_env_ms_per_sim_step": benv_s * 1e3,
-                "batched10_ratio_env_to_raw": benv_s / braw})
+    # batched envs, as evaluation and collection use them: per-simulation cost
+    for n in (10, 32):
+        benv = make_env("zero_noise", seed=0, num_envs=n, progress=False, demos=env.demos)
+        brec = _Recorded(benv, max(50, steps * 4 // n), warmup)
+        braw = _best_of(brec.raw, repeats)
+        benv_s = _best_of(brec.stepped, repeats)
+        out.update({f"batched{n}_raw_ms_per_sim_step": braw * 1e3,
+                    f"batched{n}_env_ms_per_sim_step": benv_s * 1e3,
+                    f"batched{n}_ratio_env_to_raw": benv_s / braw})
     return out
 
 
@@ -212,7 +216,7 @@ def main(argv=None):
     if not args.no_collection:
         res.update(bench_collection())
     res = {k: round(v, 4) if isinstance(v, float) else v for k, v in res.items()}
-    report = {"results": res, "targets": TARGETS,
+    report = {"results": res, "targets": TARGETS, "aims": AIMS,
               "meets_targets": {k: res[k] <= v for k, v in TARGETS.items() if k in res},
               "machine": machine()}
     if "collect_scaling_2_over_1" in res:

@@ -124,29 +124,20 @@ class OperationalSpaceController:
         return tau
 
     def _solve_lambda(self, A: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """Lambda f = (J M^-1 J^T)^+ f for a stack: a Cholesky pivot below singular_eps marks
-        a (near) singular configuration, which takes the eigen pseudo-inverse instead."""
+        """Lambda f = (J M^-1 J^T)^+ f for a stack (k, 12, 12), (k, 12): MuJoCo's Cholesky per
+        matrix (a few microseconds each, cheaper than LAPACK's batched call at these sizes);
+        a pivot below singular_eps marks a (near) singular configuration, which takes the
+        eigen pseudo-inverse instead."""
         eps = self.cfg.singular_eps
-        try:
-            L = np.linalg.cholesky(A)
-            ok = (np.diagonal(L, axis1=1, axis2=2) ** 2 >= eps).all(-1)
-        except np.linalg.LinAlgError:  # at least one not positive definite: find which
-            ok = np.array([_positive_definite(a, eps) for a in A])
-        if ok.all():
-            return np.linalg.solve(A, f[..., None])[..., 0]
         y = np.empty_like(f)
-        if ok.any():
-            y[ok] = np.linalg.solve(A[ok], f[ok][..., None])[..., 0]
-        for k in np.flatnonzero(~ok):
+        for k in range(len(A)):
+            factor = A[k].copy()  # factorised in place
+            if mujoco.mju_cholFactor(factor, eps) == 12:
+                mujoco.mju_cholSolve(y[k], factor, f[k])
+                continue
             self.singular_steps += 1
             w, v = np.linalg.eigh(0.5 * (A[k] + A[k].T))
             inv_w = np.where(w > eps, 1.0 / np.maximum(w, eps), 0.0)
             y[k] = (v * inv_w) @ (v.T @ f[k])
         return y
 
-
-def _positive_definite(a: np.ndarray, eps: float) -> bool:
-    try:
-        return bool((np.diagonal(np.linalg.cholesky(a)) ** 2 >= eps).all())
-    except np.linalg.LinAlgError:
-        return False

@@ -22,20 +22,48 @@ import numpy as np
 IDENTITY_6D = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 _EYE = np.eye(3)
+_NEXT, _LAST = [1, 2, 0], [2, 0, 1]  # cross product index cycles
+# R (row-major 9) -> (skew vector (R21 - R12, R02 - R20, R10 - R01) / 2, trace)
+_SKEW_TRACE = np.zeros((9, 4))
+for _k, (_i, _j) in enumerate(((7, 5), (2, 6), (3, 1))):
+    _SKEW_TRACE[_i, _k], _SKEW_TRACE[_j, _k] = 0.5, -0.5
+_SKEW_TRACE[[0, 4, 8], 3] = 1.0
+
+
+def _bilinear(terms: dict[int, list[tuple[int, int, float]]], n_out: int) -> np.ndarray:
+    """(16, n_out) matrix M with (a outer b).reshape(16) @ M = the given bilinear forms."""
+    m = np.zeros((16, n_out))
+    for out, entries in terms.items():
+        for i, j, c in entries:
+            m[4 * i + j, out] += c
+    return m
+
+
+# Hamilton product and the quaternion -> first two matrix columns map as bilinear forms: one
+# outer product and one small matmul per call, whatever the batch (the hot path of every step)
+_QUAT_MUL = _bilinear({
+    0: [(0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, -1)],
+    1: [(0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, -1)],
+    2: [(0, 2, 1), (1, 3, -1), (2, 0, 1), (3, 1, 1)],
+    3: [(0, 3, 1), (1, 2, 1), (2, 1, -1), (3, 0, 1)]}, 4)
+_ENCODE_6D = _bilinear({  # MuJoCo's quat2Mat: R00 = ww + xx - yy - zz, R01 = 2 (xy - wz), ...
+    0: [(0, 0, 1), (1, 1, 1), (2, 2, -1), (3, 3, -1)],
+    1: [(1, 2, 1), (2, 1, 1), (0, 3, -1), (3, 0, -1)],
+    2: [(1, 2, 1), (2, 1, 1), (0, 3, 1), (3, 0, 1)],
+    3: [(0, 0, 1), (1, 1, -1), (2, 2, 1), (3, 3, -1)],
+    4: [(1, 3, 1), (3, 1, 1), (0, 2, -1), (2, 0, -1)],
+    5: [(2, 3, 1), (3, 2, 1), (0, 1, 1), (1, 0, 1)]}, 6)
+
+
+def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = a[..., :, None] * b[..., None, :]
+    return out.reshape(out.shape[:-2] + (16,))
 
 
 def encode_6d(quat: np.ndarray) -> np.ndarray:
     """6-D encodings (..., 6) of unit quaternions (..., 4)."""
     q = np.asarray(quat, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty(q.shape[:-1] + (6,))
-    out[..., 0] = w * w + x * x - y * y - z * z
-    out[..., 1] = 2 * (x * y - w * z)
-    out[..., 2] = 2 * (x * y + w * z)
-    out[..., 3] = w * w - x * x + y * y - z * z
-    out[..., 4] = 2 * (x * z - w * y)
-    out[..., 5] = 2 * (y * z + w * x)
-    return out
+    return _outer(q, q) @ _ENCODE_6D
 
 
 def decode_6d(six: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -43,16 +71,14 @@ def decode_6d(six: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     an encoding that defines no rotation gives the identity and valid False."""
     six = np.asarray(six, dtype=float)
     a1, a2 = six[..., 0::2], six[..., 1::2]  # first and second column
-    n1 = np.sqrt((a1 * a1).sum(-1, keepdims=True))
+    n1 = np.sqrt(np.square(a1).sum(-1, keepdims=True))
     x = a1 / np.maximum(n1, 1e-300)
     y = a2 - (x * a2).sum(-1, keepdims=True) * x
-    n2 = np.sqrt((y * y).sum(-1, keepdims=True))
-    y = y / np.maximum(n2, 1e-300)
-    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
-    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
-    z = np.stack([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0], axis=-1)
+    n2 = np.sqrt(np.square(y).sum(-1, keepdims=True))
+    y /= np.maximum(n2, 1e-300)
+    z = x[..., _NEXT] * y[..., _LAST] - x[..., _LAST] * y[..., _NEXT]  # x cross y
     R = np.stack([x, y, z], axis=-1)
-    valid = (n1[..., 0] >= 1e-9) & (n2[..., 0] >= 1e-9)
+    valid = ((n1 >= 1e-9) & (n2 >= 1e-9))[..., 0]
     if not valid.all():
         R[~valid] = _EYE
     return R, valid
@@ -73,12 +99,10 @@ def matrix_rotvec(R: np.ndarray) -> np.ndarray:
     directly up to 90 degrees; larger rotations (rare: actions are small deltas) go through
     the quaternion, where the axis stays well defined up to pi."""
     R = np.asarray(R, dtype=float)
-    skew = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                           R[..., 1, 0] - R[..., 0, 1]], axis=-1)
-    cos = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
-    sin = np.sqrt((skew * skew).sum(-1))
-    scale = np.arctan2(sin, cos) / np.maximum(sin, 1e-300)
-    out = skew * np.where(sin > 0, scale, 0.0)[..., None]
+    st = R.reshape(R.shape[:-2] + (9,)) @ _SKEW_TRACE  # sin * axis (3), trace
+    skew, cos = st[..., :3], 0.5 * (st[..., 3] - 1.0)
+    sin = np.sqrt(np.square(skew).sum(-1))
+    out = skew * (np.arctan2(sin, cos) / np.maximum(sin, 1e-300))[..., None]
     large = cos < 0
     if large.any():
         out[large] = quat_to_rotvec(matrix_to_quat(R[large]))
@@ -86,15 +110,8 @@ def matrix_rotvec(R: np.ndarray) -> np.ndarray:
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
-    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
-    out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
-    out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
-    return out
+    """Hamilton products a * b of (..., 4) quaternions (broadcasting)."""
+    return _outer(np.asarray(a, dtype=float), np.asarray(b, dtype=float)) @ _QUAT_MUL
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:

@@ -83,8 +83,8 @@ class QuadInsertBatch:
         self.invalid_rotations = np.zeros(n, dtype=np.int64)
         self.ewma = np.zeros((n, 2, 6))
         self.wrench = np.zeros((n, 2, 6))  # measured, world frame
-        self.pins = np.zeros((n, len(s.points), 3))  # key points, true state
-        self.holes = np.zeros((n, len(s.points), 3))
+        self.key_points = np.zeros((n, 2, len(s.points), 3))  # pins, holes; true state
+        self.pins, self.holes = self.key_points[:, 0], self.key_points[:, 1]  # views
         self.last_error = np.zeros((n, 12))  # the controller's saturated pose error
         self._ref = np.zeros((n, 2, 7))  # reference course row at t, per arm (pos, quat)
         self._goal = np.zeros((n, 2, 7))
@@ -97,8 +97,11 @@ class QuadInsertBatch:
         self._sensor = np.zeros((n,) + d.sensordata.shape)
         self._fb = np.array(sim.flange_bodies)
         self._sites = np.array(sim.ft_sites)
-        self._force_idx = np.array([np.arange(a, a + 3) for a in sim.force_adr])
-        self._torque_idx = np.array([np.arange(a, a + 3) for a in sim.torque_adr])
+        # sensordata indices (arm, force/torque, xyz); bodies and local points of the key points
+        self._ft_idx = np.array([[np.arange(f, f + 3), np.arange(t, t + 3)]
+                                 for f, t in zip(sim.force_adr, sim.torque_adr)])
+        self._kp_bodies = np.array([sim.peg_body, sim.object_body])
+        self._kp_local = np.stack([self._pin_local, self._hole_local])
         self._divergence = np.array(Simulation._DIVERGENCE)
         self._n_substeps = cfg.scene.physics.n_substeps
         self._dt = sim.control_dt
@@ -152,16 +155,12 @@ class QuadInsertBatch:
 
     def _derive(self, rows: np.ndarray) -> None:
         sel = self._sel(rows)
-        sd = self._sensor[sel]
-        rot = self._site_xmat[sel][:, self._sites].reshape(-1, 2, 3, 3)
-        self.wrench[sel] = np.concatenate(
-            [rot @ sd[:, self._force_idx][..., None], rot @ sd[:, self._torque_idx][..., None]],
-            axis=2)[..., 0]
-        sim = self.sims[0]
-        xpos, xmat = self._xpos[sel], self._xmat[sel]
-        peg, obj = sim.peg_body, sim.object_body
-        self.pins[sel] = xpos[:, None, peg] + self._pin_local @ xmat[:, peg].reshape(-1, 3, 3).transpose(0, 2, 1)
-        self.holes[sel] = xpos[:, None, obj] + self._hole_local @ xmat[:, obj].reshape(-1, 3, 3).transpose(0, 2, 1)
+        rot = self._site_xmat[sel][:, self._sites].reshape(-1, 2, 1, 3, 3)
+        local = self._sensor[sel][:, self._ft_idx][..., None]  # (k, arm, f/t, 3, 1)
+        self.wrench[sel] = (rot @ local).reshape(-1, 2, 6)
+        frames = self._xmat[sel][:, self._kp_bodies].reshape(-1, 2, 3, 3)
+        self.key_points[sel] = (self._xpos[sel][:, self._kp_bodies, None]
+                                + self._kp_local @ frames.transpose(0, 1, 3, 2))
 
     def step(self, actions: np.ndarray, rows: np.ndarray) -> None:
         """One control step of 18-D actions (k, 18) (validated by the caller) on `rows`."""

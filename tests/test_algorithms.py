@@ -127,6 +127,36 @@ def test_dagger_resumes_with_its_aggregate(demos, cfg):
     assert all(torch.equal(p, q) for p, q in zip(a.net.parameters(), b.net.parameters()))
 
 
+def test_dagger_collects_with_worker_processes(demos, cfg):
+    """workers=2: one MultiSyncCollector for the run; every round its worker copies act with
+    the refitted weights and that round's beta, reseeded per round (same seed, same batch)."""
+    over = dict(horizon=15, hidden=[16], rounds=2, rollouts_per_round=2, workers=2,
+                beta0=0.5, beta_decay=1e-9, deterministic_eval=True)
+    a, b = _dagger(demos, cfg, **over), _dagger(demos, cfg, **over)
+    try:
+        first = a.collect(0)  # beta 0.5
+        assert len(first) == 30 and torch.equal(first["observation"], b.collect(0)["observation"])
+        mixed = 0.5 * first["expert_action"] + 0.5 * a.net.act(a.norm(first["observation"]), True)
+        assert torch.allclose(first["action"], mixed, atol=1e-5)
+        stale = [p.detach().clone() for p in a.net.parameters()]
+        with torch.no_grad():  # a refit, made large enough to see
+            for p in a.net.parameters():
+                p.add_(0.1 * torch.randn_like(p))
+        collector = a._collector
+        second = a.collect(1)  # beta ~0: the workers' novice alone, with the new weights
+        assert a._collector is collector  # the same workers, not new ones
+        novice = a.net.act(a.norm(second["observation"]), True)
+        assert torch.allclose(second["action"], novice, atol=1e-5)
+        with torch.no_grad():
+            for p, old in zip(a.net.parameters(), stale):
+                p.copy_(old)
+        assert not torch.allclose(second["action"], a.net.act(a.norm(second["observation"]), True),
+                                  atol=1e-3)  # the old weights would have acted otherwise
+    finally:
+        a.close()
+        b.close()
+
+
 def test_unknown_algorithm_key_lists_the_valid_ones():
     import pytest
 

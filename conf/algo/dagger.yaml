@@ -1,7 +1,8 @@
 # DAgger: the paper's best hyperparameters (ref §6.7).
 name: dagger
 rounds: 40
-rollouts_per_round: 16  # beta-mixed training rollouts per round (one batched env)
+rollouts_per_round: 16  # beta-mixed training rollouts per round
+workers: 1              # collector processes, one batched env each (1: in the training process; 16 on a cluster node)
 epochs: 64             # refit epochs over the aggregate per round (paper)
 max_updates_per_round: null  # cap on refit minibatches per round (budget=cpu sets one)
 batch_size: 256
