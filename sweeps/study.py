@@ -6,6 +6,7 @@ URL, with heartbeats so a killed sweep's trials are failed and retried), and a s
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import logging
 import warnings
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import optuna
+from filelock import FileLock
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import ChoiceSweep, IntervalSweep, Override, RangeSweep
 from omegaconf import DictConfig, OmegaConf
@@ -123,6 +125,52 @@ def trial_overrides(params: dict, widths: list[Width]) -> list[str]:
 
 
 # ----------------------------------------------------------------------------- storage
+DRIVER_HINT = ("Use sqlite:///path/to/study.db or a reachable RDB URL "
+               "(postgresql+psycopg://user:pass@host:5432/db)")
+
+
+def storage_url(url: str) -> str:
+    """The URL SQLAlchemy is given: a plain `postgresql://` (or `postgres://`) names psycopg 3,
+    the driver this project installs (`postgresql+psycopg://`), whatever SQLAlchemy's default
+    driver is (2.0's is psycopg2, which is not installed). Explicit drivers are kept."""
+    for plain in ("postgresql://", "postgres://"):
+        if url.startswith(plain):
+            return "postgresql+psycopg://" + url[len(plain):]
+    return url
+
+
+def redact(url: str) -> str:
+    """The URL with its password masked (***), for logs, messages and summaries."""
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # not an URL SQLAlchemy parses: nothing to hide
+        return url
+
+
+def storage_error(url: str, err: Exception) -> SearchSpaceError:
+    hint = DRIVER_HINT
+    if isinstance(err, ModuleNotFoundError) or "No module named" in str(err):
+        hint = (f"The URL's database driver is not installed; for PostgreSQL use "
+                f"postgresql+psycopg://... (psycopg 3, installed with this project). {hint}")
+    text = str(err)
+    if url != redact(url):
+        text = text.replace(url, redact(url)).replace(storage_url(url), redact(storage_url(url)))
+    return SearchSpaceError(f"cannot open the Optuna storage hydra.sweeper.storage="
+                            f"{redact(url)!r}: {type(err).__name__}: {text}. {hint}")
+
+
+def engine_kwargs(url: str) -> dict | None:
+    """sqlite: wait for a busy database; PostgreSQL: test pooled connections before use (a
+    trial can run for hours, and servers or firewalls drop idle connections)."""
+    if url.startswith("sqlite"):
+        return {"connect_args": {"timeout": 60}}
+    if storage_url(url).startswith("postgresql"):
+        return {"pool_pre_ping": True}
+    return None
+
+
 def open_storage(url: str, heartbeat_s: int, grace_s: int, max_retry: int) -> RDBStorage:
     """An RDB storage with heartbeats; sqlite files get their folder made. An URL that cannot be
     opened is an error naming it (the file, if any, is left as it was)."""
@@ -135,20 +183,70 @@ def open_storage(url: str, heartbeat_s: int, grace_s: int, max_retry: int) -> RD
     try:
         with quiet_heartbeats():
             return RDBStorage(
-                url, engine_kwargs={"connect_args": {"timeout": 60}} if url.startswith("sqlite") else None,
+                storage_url(url),
+                engine_kwargs=engine_kwargs(url),
                 heartbeat_interval=heartbeat_s, grace_period=grace_s,
                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry))
     except Exception as err:  # sqlalchemy / driver errors: bad scheme, host, credentials
-        raise SearchSpaceError(f"cannot open the Optuna storage hydra.sweeper.storage={url!r}: "
-                               f"{type(err).__name__}: {err}. Use sqlite:///path/to/study.db or a "
-                               f"reachable RDB URL (postgresql://user:pass@host/db)") from err
+        raise storage_error(url, err) from err
 
 
 def lock_path(url: str, study: str) -> Path:
-    """The lock that serialises asking (so workers on one study never overshoot n_trials)."""
+    """The file lock of a storage without a server-side lock (see `StudyLock`)."""
     if url.startswith("sqlite:///"):
         return Path(url[len("sqlite:///"):] + ".lock")
     return Path("outputs/optuna") / f"{study}.lock"
+
+
+class StudyLock:
+    """Serialises opening the storage and asking for trials among the workers of one study, so
+    that together they never start more than `n_trials` (counting, then asking, is not atomic
+    in Optuna). PostgreSQL: a server-side advisory lock (`pg_advisory_lock` on a connection of
+    its own, keyed by the study name), which holds across machines and is released by the
+    server when a worker dies. Other storages: a file lock (`lock_path`): sqlite beside the
+    database; other RDBs (MySQL, ...) only among the workers of one machine."""
+
+    def __init__(self, url: str, study: str):
+        self.url, self.study = url, study
+        self.server = storage_url(url).startswith("postgresql")
+        digest = hashlib.sha256(f"bimanual-optuna:{study}".encode()).digest()
+        self.key = int.from_bytes(digest[:8], "big", signed=True)
+        self.file = None if self.server else FileLock(str(lock_path(url, study)))
+        self.engine = self.conn = None
+
+    def __enter__(self) -> "StudyLock":
+        if self.file is not None:
+            Path(self.file.lock_file).parent.mkdir(parents=True, exist_ok=True)
+            self.file.acquire()
+            return self
+        import sqlalchemy
+        from sqlalchemy.pool import NullPool
+        try:
+            if self.engine is None:
+                self.engine = sqlalchemy.create_engine(storage_url(self.url), poolclass=NullPool)
+            conn = self.engine.connect()
+        except Exception as err:
+            raise storage_error(self.url, err) from err
+        try:  # waits while another worker, on any machine, holds it
+            conn.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": self.key})
+        except BaseException:
+            conn.close()
+            raise
+        self.conn = conn
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.file is not None:
+            self.file.release()
+            return
+        import sqlalchemy
+        conn, self.conn = self.conn, None
+        try:
+            conn.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:k)"), {"k": self.key})
+        except Exception:  # a broken connection: its session, and so the lock, is gone anyway
+            pass
+        finally:
+            conn.close()  # ending the session releases the lock in any case
 
 
 def make_sampler(cfg, offset: int = 0) -> optuna.samplers.BaseSampler:
@@ -192,13 +290,14 @@ def read_study(name: str, url: str) -> list:
     if url.startswith("sqlite:///") and not Path(url[len("sqlite:///"):]).exists():
         raise SearchSpaceError(f"no study database at {url[len('sqlite:///'):]}; run "
                                f"`python train.py -m hparams_search=<algo>` or pass storage=<url>")
+    url = storage_url(url)
     try:
         names = optuna.get_all_study_names(storage=url)
     except Exception as err:
-        raise SearchSpaceError(f"cannot read the Optuna storage {url!r}: {type(err).__name__}: "
-                               f"{err}") from err
+        raise SearchSpaceError(f"cannot read the Optuna storage {redact(url)!r}: "
+                               f"{type(err).__name__}: {err}") from err
     if name not in names:
-        raise SearchSpaceError(f"no study {name!r} in {url}; studies there: "
+        raise SearchSpaceError(f"no study {name!r} in {redact(url)}; studies there: "
                                f"{', '.join(names) or 'none'}")
     study = optuna.load_study(study_name=name, storage=url)
     return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))

@@ -16,6 +16,11 @@ trials; when the sweep is killed, the next invocation finds those trials stale, 
 failed and re-enqueues their parameters, and the retry resumes the killed run's checkpoint
 (same directory, same seed). A study remembers the fixed settings it was started with and
 refuses to continue under other ones.
+
+Several workers (sweeps on one machine or on many) share a study through one storage. Counting
+the study's trials and asking for new ones happens under `sweeps.study.StudyLock`, so together
+they never start more than `n_trials`: a server-side advisory lock on PostgreSQL (any number of
+machines), a file lock otherwise (sqlite: beside the database; other RDBs: this machine only).
 """
 from __future__ import annotations
 
@@ -25,7 +30,6 @@ from pathlib import Path
 from typing import Any
 
 import optuna
-from filelock import FileLock
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.utils import JobStatus
 from hydra.plugins.sweeper import Sweeper
@@ -33,8 +37,8 @@ from omegaconf import DictConfig, OmegaConf
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
-from sweeps.study import (SearchSpaceError, differing, fixed_settings, lock_path, make_sampler,
-                          open_storage, parse_space, quiet_heartbeats, trial_overrides)
+from sweeps.study import (SearchSpaceError, StudyLock, differing, fixed_settings, make_sampler,
+                          open_storage, parse_space, quiet_heartbeats, redact, trial_overrides)
 
 log = logging.getLogger(__name__)
 
@@ -76,16 +80,14 @@ class OptunaSweeper(Sweeper):
         for w in widths:
             dists[f"{w.key}.layers"], dists[f"{w.key}.units"] = w.layers, w.units
         identity = fixed_settings(self.config, set(dists) | {w.key for w in widths})
-        lock_file = lock_path(self.url, self.study_name)
-        lock_file.parent.mkdir(parents=True, exist_ok=True)
-        lock = FileLock(str(lock_file))
+        lock = StudyLock(self.url, self.study_name)  # PostgreSQL: server-side, across machines
         with lock:  # workers starting together would race to create one database's tables
             storage = open_storage(self.url, self.heartbeat_s, self.grace_s, self.max_retry)
             study = self.open_study(storage, identity)
         sweep_dir = Path(self.config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         base_seed = int(self.config.seed)
-        log.info("study %s in %s: %d of %d trials finished", self.study_name, self.url,
+        log.info("study %s in %s: %d of %d trials finished", self.study_name, redact(self.url),
                  self.finished(study), self.n_trials)
         job_idx = 0
         while True:
@@ -132,9 +134,9 @@ class OptunaSweeper(Sweeper):
         elif saved != identity:
             diff = differing(saved, identity)
             raise SearchSpaceError(
-                f"study {self.study_name} in {self.url} was started with other settings (differs "
-                f"in: {', '.join(diff[:8])}); continue it with its own settings, or start another "
-                f"with hydra.sweeper.study_name=<name> (and a storage of its own)")
+                f"study {self.study_name} in {redact(self.url)} was started with other settings "
+                f"(differs in: {', '.join(diff[:8])}); continue it with its own settings, or start "
+                f"another with hydra.sweeper.study_name=<name> (and a storage of its own)")
         if study.direction.name.lower() != self.direction:
             raise SearchSpaceError(f"study {self.study_name} is a {study.direction.name.lower()} "
                                    f"study; hydra.sweeper.direction={self.direction}")
@@ -154,7 +156,8 @@ class OptunaSweeper(Sweeper):
 
     def write_summary(self, study: optuna.Study, sweep_dir: Path) -> None:
         done = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        summary = {"study": self.study_name, "storage": self.url, "direction": self.direction,
+        summary = {"study": self.study_name, "storage": redact(self.url),
+                   "direction": self.direction,
                    "trials": len(study.trials), "complete": len(done),
                    "failed": sum(t.state == TrialState.FAIL for t in study.trials)}
         if done:
