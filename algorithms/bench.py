@@ -1,5 +1,16 @@
 """`make bench` (policies): inference ms per call at batch 1 and 10, training samples/s.
 
+Beside each inference time it puts the machine's lower bound for that call: the bench first
+measures this machine's single-thread memory bandwidth (sum of a 512 MB tensor, beyond the
+caches) and fp32 matmul rate (2048^2 matmul), then bound = max(weight bytes read per call /
+bandwidth, FLOPs per call / matmul rate). FLOPs are counted on the timed call itself
+(`torch.utils.flop_counter.FlopCounterMode`: every matmul / convolution of the call, the
+Langevin chains' input-gradient products included); weight bytes are the acting network's
+parameters times the network evaluations per call (Diffusion: one per denoising step, the
+FiLM/step-embedding weights once per batched FiLM product; IBC: a forward and an
+input-gradient pass per Langevin step plus the final energies). ratio = ms / bound (aim
+<= `TARGET_RATIO`).
+
 Every algorithm is built from its own config in `conf/algo/` + `conf/budget/paper/` (the
 paper's settings) on a synthetic dataset of the real shapes, on `--device` (auto: CUDA when
 available; on CPU one thread, as on the evaluation workers). Writes
@@ -15,6 +26,7 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
+from torch.utils.flop_counter import FlopCounterMode
 
 from algorithms.common.base import Context, build
 from bimanual.bench import machine, write_report
@@ -24,6 +36,52 @@ os.environ.setdefault("TQDM_DISABLE", "1")
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TARGETS_MS_BATCH1 = {"bc": 0.2, "act": 2.0, "diffusion_ddpm100": 250.0, "diffusion_ddim10": 30.0,
                      "dagger": 0.2, "ibc": 2000.0}  # IBC: 512 samples x 100 Langevin steps
+TARGET_RATIO = 1.5  # ms per call / the machine's lower bound for it (aim)
+
+
+def _best(fn, repeats: int = 5) -> float:
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def machine_limits(device: torch.device) -> dict:
+    """This machine's memory bandwidth (GB/s: read of a 512 MB fp32 tensor, past the caches)
+    and fp32 matmul rate (GFLOP/s: 2048 x 2048 x 2048), on the bench's threads."""
+    n = 2048
+    a = torch.randn(128 * 1024 * 1024, device=device)  # 512 MB
+    t_bw = _best(lambda: (a.sum(), _sync(device)))
+    x, y = torch.randn(n, n, device=device), torch.randn(n, n, device=device)
+    t_mm = _best(lambda: (x @ y, _sync(device)))
+    return {"mem_bandwidth_GBps": round(a.numel() * 4 / t_bw / 1e9, 2),
+            "matmul_GFLOPps": round(2 * n ** 3 / t_mm / 1e9, 1)}
+
+
+def _param_bytes(modules) -> int:
+    return sum(p.numel() * p.element_size() for m in modules for p in m.parameters())
+
+
+def weight_bytes_per_call(name: str, algo, batch: int) -> int:
+    """Weight bytes one acting call must read (each network evaluation reads them once)."""
+    if name == "diffusion":
+        net, cfg = algo.ema_model, algo.cfg
+        steps = cfg.diffusion_steps if cfg.inference == "ddpm" else cfg.inference_steps
+        once = [net.step] + [b.film for b in net.film_blocks()]  # batched over a call's steps
+        per_step = _param_bytes([net]) - _param_bytes(once)
+        products = -(-steps // max(1, algo.film_rows // batch))
+        return steps * per_step + products * _param_bytes(once)
+    if name == "ibc":  # forward + input gradient per Langevin step, then the final energies
+        return (2 * algo.cfg.inference_langevin_steps + 1) * _param_bytes([algo.model])
+    if name in ("bc", "dagger"):
+        return _param_bytes([algo.net])
+    if name == "act":  # the decoder only (the CVAE encoder is for training)
+        m = algo.model
+        return _param_bytes([m.mem_latent, m.mem_obs, m.mem_encoder, m.decoder, m.head])
+    return _param_bytes([algo.model])
 
 
 class SyntheticDataset:
@@ -47,8 +105,8 @@ def _algo(name: str, device: torch.device, **over):
     return algo, algo.cfg
 
 
-def _time(fn, min_time=1.0, min_calls=3) -> float:
-    fn()  # warm-up
+def _time(fn, min_time=1.0, min_calls=3, warmup=None) -> float:
+    (warmup or fn)()
     n, t0 = 0, time.perf_counter()
     while n < min_calls or time.perf_counter() - t0 < min_time:
         fn()
@@ -61,8 +119,9 @@ def _sync(device):
         torch.cuda.synchronize(device)
 
 
-def inference(name: str, device: torch.device, batch: int, **over) -> float:
-    """ms per network call through the acting policy (one call predicts a whole chunk)."""
+def inference(name: str, device: torch.device, batch: int, **over) -> dict:
+    """ms per network call through the acting policy (one call predicts a whole chunk), the
+    FLOPs (counted on the warm-up call) and weight bytes of that call."""
     algo, cfg = _algo(name, device, **over)
     obs = torch.randn(batch, 36, generator=torch.Generator().manual_seed(0))
     policy = algo.policy()
@@ -74,7 +133,27 @@ def inference(name: str, device: torch.device, batch: int, **over) -> float:
             algo.executor.queue = []  # force one network call per timed call
         policy(td)
         _sync(device)
-    return _time(call) * 1e3
+    flops = FlopCounterMode(display=False)
+
+    def counted():  # weights frozen: FlopCounterMode's module hooks trip on inference-mode
+        params = [p for m in algo.acting_modules().values() for p in m.parameters()]  # views
+        flags = [p.requires_grad for p in params]
+        for p in params:
+            p.requires_grad_(False)
+        try:
+            with flops:
+                call()
+        finally:
+            for p, f in zip(params, flags):
+                p.requires_grad_(f)
+    ms = _time(call, warmup=counted) * 1e3
+    return {"ms": ms, "flops": flops.get_total_flops(),
+            "weight_bytes": weight_bytes_per_call(name, algo, batch)}
+
+
+def bound_ms(flops: float, weight_bytes: float, limits: dict) -> float:
+    return 1e3 * max(weight_bytes / (limits["mem_bandwidth_GBps"] * 1e9),
+                     flops / (limits["matmul_GFLOPps"] * 1e9))
 
 
 def training_rate(name: str, device: torch.device, **over) -> float:
@@ -111,13 +190,23 @@ def main(argv=None):
              "diffusion_ddim10": ("diffusion", {"inference": "ddim", "inference_steps": 10}),
              "ibc": ("ibc", {})}
     only = set(args.only.split(",")) if args.only else None
+    limits = machine_limits(device)
+    print("machine limits", limits, flush=True)
     res = {}
     for label, (name, over) in cases.items():
         if only and label not in only:
             continue
-        res[label] = {f"ms_per_call_batch{b}": round(inference(name, device, b, **over), 4)
-                      for b in (1, 10)}
-        print(label, res[label], flush=True)
+        r = res[label] = {}
+        for b in (1, 10):
+            m = inference(name, device, b, **over)
+            bound = bound_ms(m["flops"], m["weight_bytes"], limits)
+            r.update({f"ms_per_call_batch{b}": round(m["ms"], 4),
+                      f"bound_ms_batch{b}": round(bound, 4),
+                      f"ratio_batch{b}": round(m["ms"] / bound, 2),
+                      f"gflop_per_call_batch{b}": round(m["flops"] / 1e9, 4),
+                      f"weight_MB_per_call_batch{b}": round(m["weight_bytes"] / 1e6, 2)})
+            print(f"{label:18s} batch {b:2d}: {m['ms']:10.3f} ms/call   bound {bound:10.3f} ms"
+                  f"   ratio {m['ms'] / bound:5.2f}", flush=True)
     for name in ("bc", "act", "diffusion", "ibc"):
         if only and name not in only:
             continue
@@ -129,9 +218,15 @@ def main(argv=None):
               "meets_targets": {k: res[k]["ms_per_call_batch1"] <= v
                                 for k, v in TARGETS_MS_BATCH1.items()
                                 if k in res and "ms_per_call_batch1" in res[k]},
+              "machine_limits": limits,
+              "target_ratio_to_bound": TARGET_RATIO,
+              "meets_ratio_target": {k: {f"batch{b}": v[f"ratio_batch{b}"] <= TARGET_RATIO
+                                         for b in (1, 10)}
+                                     for k, v in res.items() if "ratio_batch1" in v},
               "machine": machine(),
               "note": "chunked policies: one call predicts a whole chunk (executed over 4 steps); "
-                      "IBC: one call is one decision (512 samples x 100 Langevin steps)"}
+                      "IBC: one call is one decision (512 samples x 100 Langevin steps); bound = max(weight "
+                      "bytes / bandwidth, FLOPs / matmul rate) per call, ratio = ms / bound"}
     write_report(report, args.out)
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from algorithms.common.base import AlgoConfigError, register
 from algorithms.common.chunked_policy import ChunkedConfig, ChunkedImitator
@@ -52,6 +53,65 @@ class FiLMResBlock(nn.Module):
         h = self.c1(x)
         scale, bias = self.film(cond).unsqueeze(-1).chunk(2, dim=1)
         return self.c2(scale * h + bias) + self.skip(x)
+
+    def forward_cl(self, x: torch.Tensor, film: torch.Tensor) -> torch.Tensor:
+        """Channels-last x (B, L, Cin) with this block's precomputed FiLM output (B, 2 Cout)."""
+        scale, bias = film.unsqueeze(1).chunk(2, dim=-1)
+        h = _conv_block_cl(x, self.c1)
+        skip = x if isinstance(self.skip, nn.Identity) else _conv_cl(x, self.skip)
+        return _conv_block_cl(scale * h + bias, self.c2) + skip
+
+
+# ------------------------------------------------------------------ inference fast path
+# At acting time the U-Net runs on tiny activations (batch x 8 steps) with 67 M weights: each
+# forward is bound by reading the weights (batch 1) or by FLOPs (batch 10), and PyTorch's
+# generic CPU convolution (`_slow_conv2d` / oneDNN at these shapes) reaches half of either.
+# The path below keeps activations channels-last (B, L, C) and runs every convolution as one
+# matrix product over im2col columns (weights used in place: (Cout, Cin * K) is a view), the
+# GroupNorm over the channel groups, and the FiLM projections of all denoising steps of a
+# call in one batched product each (they only depend on the step and the observation).
+# Same arithmetic as `forward` up to float rounding (tests/test_inference.py: <= 1e-5).
+def _conv_cl(x: torch.Tensor, conv: nn.Conv1d) -> torch.Tensor:
+    """`conv` (stride s, padding p) on channels-last x (B, L, Cin) -> (B, L', Cout)."""
+    w = conv.weight
+    cout, cin, k = w.shape
+    (s,), (p,) = conv.stride, conv.padding
+    if k == 1 and s == 1 and p == 0:
+        return F.linear(x, w.reshape(cout, cin), conv.bias)
+    cols = F.pad(x, (0, 0, p, p)).unfold(1, k, s)  # (B, L', Cin, K): Conv1d's weight order
+    b, lout = cols.shape[:2]
+    return F.linear(cols.reshape(b, lout, cin * k), w.reshape(cout, cin * k), conv.bias)
+
+
+def _conv_transpose_cl(x: torch.Tensor, conv: nn.ConvTranspose1d) -> torch.Tensor:
+    """`conv` on channels-last x (B, L, Cin) -> (B, L', Cout): one product, then the taps'
+    overlap-add (kernel 4, stride 2, padding 1, as the U-Net uses; else the library op)."""
+    w = conv.weight  # (Cin, Cout, K)
+    cin, cout, k = w.shape
+    if (k, conv.stride[0], conv.padding[0], conv.output_padding[0]) != (4, 2, 1, 0):
+        return conv(x.transpose(1, 2)).transpose(1, 2)
+    b, n, _ = x.shape
+    z = torch.matmul(x, w.reshape(cin, cout * k)).view(b, n, cout, k)
+    # output 2m gets taps 1 (input m) and 3 (input m-1); output 2m+1 taps 2 (m) and 0 (m+1)
+    even = z[..., 1].clone()
+    even[:, 1:] += z[:, :-1, :, 3]
+    odd = z[..., 2].clone()
+    odd[:, :-1] += z[:, 1:, :, 0]
+    out = torch.stack([even, odd], 2).view(b, 2 * n, cout)
+    return out + conv.bias if conv.bias is not None else out
+
+
+def _group_norm_cl(x: torch.Tensor, gn: nn.GroupNorm) -> torch.Tensor:
+    b, n, c = x.shape
+    xg = x.view(b, n, gn.num_groups, c // gn.num_groups)
+    var, mean = torch.var_mean(xg, dim=(1, 3), keepdim=True, unbiased=False)
+    y = ((xg - mean) * torch.rsqrt(var + gn.eps)).view(b, n, c)
+    return y * gn.weight + gn.bias if gn.affine else y
+
+
+def _conv_block_cl(x: torch.Tensor, block: nn.Sequential) -> torch.Tensor:
+    conv, gn, _ = block
+    return F.mish(_group_norm_cl(_conv_cl(x, conv), gn))
 
 
 class ConditionalUNet1D(nn.Module):
@@ -95,6 +155,38 @@ class ConditionalUNet1D(nn.Module):
             h = r2(r1(torch.cat([h, skips.pop()], dim=1), cond), cond)
             h = up(h)
         return self.final(h).transpose(1, 2)
+
+    # ---------------------------------------------------------------- inference fast path
+    def film_blocks(self) -> list[FiLMResBlock]:
+        """The FiLM blocks in the order `forward` uses them."""
+        return ([b for r1, r2, _ in self.down for b in (r1, r2)] + list(self.mid)
+                + [b for r1, r2, _ in self.up for b in (r1, r2)])
+
+    def films(self, t: torch.Tensor, obs_flat: torch.Tensor) -> list[torch.Tensor]:
+        """Every FiLM block's (S, B, 2 Cout) scale/bias for S timesteps `t` and B observations
+        (one product per block for all steps of a call instead of one per step)."""
+        emb = self.step(t)  # (S, step_dim)
+        s, b = emb.shape[0], obs_flat.shape[0]
+        cond = torch.cat([emb.unsqueeze(1).expand(s, b, -1),
+                          obs_flat.unsqueeze(0).expand(s, b, -1)], dim=-1)
+        cond = self.film_blocks()[0].film[0](cond)  # the Mish every FiLM starts with
+        return [blk.film[1](cond) for blk in self.film_blocks()]
+
+    def forward_cl(self, x: torch.Tensor, films: list[torch.Tensor]) -> torch.Tensor:
+        """`forward` given the FiLM outputs of one step (`films(t, obs)[i][step]` per block):
+        x (B, P, act) -> predicted noise (B, P, act). Inference only (no autograd needed)."""
+        it = iter(films)
+        h, skips = x, []
+        for r1, r2, down in self.down:
+            h = r2.forward_cl(r1.forward_cl(h, next(it)), next(it))
+            skips.append(h)
+            h = h if isinstance(down, nn.Identity) else _conv_cl(h, down)
+        for m in self.mid:
+            h = m.forward_cl(h, next(it))
+        for r1, r2, up in self.up:
+            h = r2.forward_cl(r1.forward_cl(torch.cat([h, skips.pop()], dim=-1), next(it)), next(it))
+            h = _conv_transpose_cl(h, up)
+        return _conv_cl(_conv_block_cl(h, self.final[0]), self.final[1])
 
 
 @dataclass
@@ -182,6 +274,26 @@ class DiffusionPolicy(ChunkedImitator):
         self.sync_ema()  # once per set of episodes: every chunk of it uses the current EMA
 
     def predict(self, obs_w):
+        """The denoising loop on the fast path: precomputed scheduler constants, FiLM
+        projections of up to `film_rows` (step, rollout) rows at once, channels-last U-Net."""
+        cond = obs_w.flatten(1)
+        b = cond.shape[0]
+        x = self.randn((b, self.cfg.pred_horizon, self.ctx.act_dim), self.sample_gen)
+        steps = self._schedule()
+        chunk = max(1, self.film_rows // b)
+        for i0 in range(0, len(steps), chunk):
+            part = steps[i0:i0 + chunk]
+            films = self.ema_model.films(torch.tensor([s[0] for s in part], device=self.device), cond)
+            for j, step in enumerate(part):
+                eps = self.ema_model.forward_cl(x, [f[j] for f in films])
+                x = self._step(step, eps, x)
+        return x
+
+    film_rows = 512  # FiLM rows computed per batched product (bounds the table's memory)
+
+    def predict_reference(self, obs_w):
+        """The straightforward loop (diffusers' scheduler step, `forward` per step): what the
+        fast path must reproduce (tests/test_inference.py)."""
         cond = obs_w.flatten(1)
         x = self.randn((cond.shape[0], self.cfg.pred_horizon, self.ctx.act_dim), self.sample_gen)
         steps = self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
@@ -190,6 +302,52 @@ class DiffusionPolicy(ChunkedImitator):
             eps = self.ema_model(x, t.to(self.device).expand(cond.shape[0]), cond)
             x = self.infer_sched.step(eps, t, x, generator=self.sample_gen).prev_sample
         return x
+
+    def _schedule(self) -> list[tuple]:
+        """Per inference step: (t, sqrt(1 - abar_t), sqrt(abar_t), x0 coefficient, sample
+        coefficient, noise std or None), as diffusers' DDPM / DDIM (eta = 0) step computes
+        them (same float32 scalar arithmetic), once per setting instead of every step."""
+        steps = self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
+        key = (self.cfg.inference, steps)
+        if getattr(self, "_schedule_key", None) == key:
+            return self._schedule_cache
+        sch = self.infer_sched
+        sch.set_timesteps(steps)
+        out = []
+        for t in sch.timesteps.tolist():
+            ab_t = sch.alphas_cumprod[t]
+            if self.cfg.inference == "ddpm":
+                prev = sch.previous_timestep(t)
+                prev = int(prev) if not torch.is_tensor(prev) else int(prev.item())
+                ab_prev = sch.alphas_cumprod[prev] if prev >= 0 else sch.one
+                beta_t, beta_prev = 1 - ab_t, 1 - ab_prev
+                alpha_cur = ab_t / ab_prev
+                c_x0 = (ab_prev ** 0.5 * (1 - alpha_cur)) / beta_t
+                c_x = alpha_cur ** 0.5 * beta_prev / beta_t
+                std = (sch._get_variance(t) ** 0.5) if t > 0 else None
+                if sch.config.variance_type != "fixed_small":
+                    raise NotImplementedError(sch.config.variance_type)
+                out.append((t, beta_t ** 0.5, ab_t ** 0.5, c_x0, c_x, std, "ddpm"))
+            else:
+                prev = t - sch.config.num_train_timesteps // sch.num_inference_steps
+                ab_prev = sch.alphas_cumprod[prev] if prev >= 0 else sch.final_alpha_cumprod
+                beta_t = 1 - ab_t
+                out.append((t, beta_t ** 0.5, ab_t ** 0.5, ab_prev ** 0.5, (1 - ab_prev - 0.0) ** 0.5,
+                            None, "ddim"))
+        self._schedule_key, self._schedule_cache = key, out
+        return out
+
+    def _step(self, step: tuple, eps: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """One scheduler step (epsilon prediction, x0 clipped to [-1, 1]) with `_schedule`'s
+        constants; the noise is drawn as diffusers draws it (same generator, same shape)."""
+        t, s_beta, s_alpha, c_x0, c_x, std, kind = step
+        x0 = ((x - s_beta * eps) / s_alpha).clamp(-1.0, 1.0)
+        if kind == "ddim":  # prev = sqrt(abar_prev) x0 + sqrt(1 - abar_prev) eps
+            return c_x0 * x0 + c_x * eps
+        prev = c_x0 * x0 + c_x * x
+        if std is not None:
+            prev = prev + std * self.randn(eps.shape, self.sample_gen).to(eps.dtype)
+        return prev
 
     def acting_state_dict(self) -> dict:  # the EMA weights are what acts
         return dict(super().acting_state_dict(), ema=self.ema.state_dict())

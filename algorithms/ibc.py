@@ -133,6 +133,67 @@ class EnergyMLP(nn.Module):
         return self.energy(self.trunk(torch.cat([obs, action], dim=-1))).squeeze(-1)
 
 
+class EnergyGrad:
+    """dE/da of an `EnergyMLP` at fixed observations, by hand (inference fast path).
+
+    The observations' part of the first layer is computed once per call (it is the same at
+    every Langevin step: W [o, a] + b = (W_o o + b) + W_a a), and the backward pass is
+    written out for the ReLU trunk: only what dE/da needs (no weight gradients, no autograd
+    graph), the head's constant gradient pushed through the last layer once for all rows.
+    Same arithmetic as autograd up to float rounding (tests/test_inference.py)."""
+
+    def __init__(self, model: EnergyMLP, obs: torch.Tensor, repeats: int):
+        lin = model.trunk.project
+        d = obs.shape[-1]
+        self.w_act = lin.weight[:, d:].contiguous()                  # (W, act)
+        self.w_act_t = self.w_act.t()                                # (act, W)
+        self.obs_proj = nn.functional.linear(obs, lin.weight[:, :d], lin.bias)
+        self.obs_proj = self.obs_proj.repeat_interleave(repeats, 0)  # (n * repeats, W)
+        self.blocks = [[m for m in b if isinstance(m, nn.Linear)] for b in model.trunk.blocks]
+        self.head = model.energy
+        self.g_head = model.energy.weight                            # (1, W): dE/dx of the head
+        if len(self.blocks[-1]) == 2:  # dE/du2 of the last block is the same for every row
+            self.g_last = self.g_head @ self.blocks[-1][1].weight    # (1, W)
+
+    @staticmethod
+    def supports(model: EnergyMLP) -> bool:
+        return (type(model) is EnergyMLP and not model.training
+                and all(isinstance(m, (nn.ReLU, nn.Dropout, nn.Linear))
+                        for b in model.trunk.blocks for m in b))
+
+    def _forward(self, a: torch.Tensor, rows: slice):
+        x = torch.addmm(self.obs_proj[rows], a, self.w_act_t)
+        saved = []
+        for layers in self.blocks:
+            h, us = x, []
+            for lin in layers:
+                u = torch.relu(h) if h is x else h.relu_()  # in place on a layer's own output
+                us.append(u)
+                h = nn.functional.linear(u, lin.weight, lin.bias)
+            saved.append(us)
+            x = h.add_(x)  # x + h (the block's output is not needed again)
+        return x, saved
+
+    def energy(self, a: torch.Tensor, rows: slice = slice(None)) -> torch.Tensor:
+        return self.head(self._forward(a, rows)[0]).squeeze(-1)
+
+    def grad(self, a: torch.Tensor, rows: slice = slice(None)) -> torch.Tensor:
+        """dE/da (N, act) of the rows' energies (each row's own gradient)."""
+        _, saved = self._forward(a, rows)
+        tb = torch.ops.aten.threshold_backward
+        g = None  # dE/dx after the current block (the head's weight, the same for all rows)
+        for layers, us in zip(reversed(self.blocks), reversed(saved)):
+            gh = self.g_head.expand(a.shape[0], -1) if g is None else g
+            for j in reversed(range(len(layers))):
+                if g is None and j == len(layers) - 1 and len(layers) == 2:
+                    gu = self.g_last.expand(a.shape[0], -1)
+                else:
+                    gu = gh @ layers[j].weight
+                gh = tb(gu, us[j], 0)
+            g = gh + (self.g_head if g is None else g)
+        return g @ self.w_act
+
+
 # ----------------------------------------------------------------------------- sampling
 def step_sizes(cfg: IBCConfig, n: int) -> list[float]:
     """The polynomially decayed schedule step_0 = init .. step_{n-1} = final."""
@@ -158,6 +219,38 @@ def langevin(energy: Callable[[torch.Tensor], torch.Tensor], actions: torch.Tens
             c = cfg.langevin_delta_clip
             a = (a.detach() - delta.clamp(-c, c)).clamp(lo, hi)
     return a
+
+
+def langevin_fast(eg: EnergyGrad, actions: torch.Tensor, cfg: IBCConfig, steps: int, lo: float,
+                  hi: float, generator: torch.Generator, rows: int = 512) -> torch.Tensor:
+    """`langevin` with `EnergyGrad`: the same chain and the same noise draws (one (N, act)
+    tensor per step from `generator`), the rows handled `rows` at a time so that each
+    block's activations stay in cache."""
+    a = actions.detach().clone()
+    n, c = a.shape[0], cfg.langevin_delta_clip
+    for step in step_sizes(cfg, steps):
+        noise = torch.randn(a.shape, generator=generator).to(a.device)
+        for r0 in range(0, n, rows):
+            r = slice(r0, min(n, r0 + rows))
+            delta = step * (0.5 * eg.grad(a[r], r) + cfg.langevin_noise * noise[r])
+            a[r] = (a[r] - delta.clamp(-c, c)).clamp(lo, hi)
+    return a
+
+
+class frozen:
+    """Parameters with requires_grad off inside (the chains need dE/da, never dE/dW)."""
+
+    def __init__(self, module: nn.Module):
+        self.params = list(module.parameters())
+
+    def __enter__(self):
+        self.flags = [p.requires_grad for p in self.params]
+        for p in self.params:
+            p.requires_grad_(False)
+
+    def __exit__(self, *exc):
+        for p, f in zip(self.params, self.flags):
+            p.requires_grad_(f)
 
 
 def uniform(shape, lo: float, hi: float, generator: torch.Generator, device) -> torch.Tensor:
@@ -202,8 +295,9 @@ class IBC(Algorithm):
         n = obs.shape[0]
         obs_rep = obs.repeat_interleave(k, 0)
         init = uniform((n * k, self.ctx.act_dim), self.lo, self.hi, gen, self.device)
-        out = langevin(lambda a: self.model(obs_rep, a), init, self.cfg, steps, self.lo, self.hi,
-                       gen)
+        with frozen(self.model):
+            out = langevin(lambda a: self.model(obs_rep, a), init, self.cfg, steps, self.lo,
+                           self.hi, gen)
         return out.view(n, k, -1)
 
     def loss(self, obs: torch.Tensor, expert: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -246,9 +340,31 @@ class IBC(Algorithm):
                 self.ctx.log(metrics, self.step)
 
     # --------------------------------------------------------------------------- acting
-    @torch.no_grad()
+    chain_rows = 512  # rows of the inference chain per pass through the trunk (cache-sized)
+
     def predict(self, obs_window: torch.Tensor) -> torch.Tensor:
-        """(n, H, obs) raw -> (n, act) raw: the lowest-energy sample of each row's chain."""
+        """(n, H, obs) raw -> (n, act) raw: the lowest-energy sample of each row's chain
+        (`EnergyGrad` for the ReLU trunk; otherwise `predict_reference`)."""
+        cfg = self.cfg
+        self.model.eval()
+        if not EnergyGrad.supports(self.model):
+            return self.predict_reference(obs_window)
+        with torch.inference_mode():
+            obs = self.features(obs_window)
+            n, k = obs.shape[0], cfg.inference_samples
+            eg = EnergyGrad(self.model, obs, k)
+            init = uniform((n * k, self.ctx.act_dim), self.lo, self.hi, self.sample_gen,
+                           self.device)
+            samples = langevin_fast(eg, init, cfg, cfg.inference_langevin_steps, self.lo, self.hi,
+                                    self.sample_gen, self.chain_rows)
+            energy = eg.energy(samples).view(n, k)
+            best = samples.view(n, k, -1)[torch.arange(n, device=samples.device), energy.argmin(1)]
+            out = self.act_norm.inverse(best)
+        return out.clone()  # an ordinary tensor: callers may write into what they get
+
+    @torch.no_grad()
+    def predict_reference(self, obs_window: torch.Tensor) -> torch.Tensor:
+        """The straightforward path (autograd for dE/da, the whole network every step)."""
         cfg = self.cfg
         self.model.eval()
         obs = self.features(obs_window)

@@ -102,11 +102,11 @@ class ChunkedImitator(Algorithm):
         return torch.randn(shape, generator=generator).to(self.device)
 
     # ---------------------------------------------------------------------- acting
-    @torch.no_grad()
     def _predict_raw(self, obs_window: torch.Tensor) -> torch.Tensor:
         self.model.eval()
-        chunk = self.predict(self.obs_norm(obs_window))
-        return self.act_norm.inverse(chunk.float())
+        with torch.inference_mode():  # no autograd bookkeeping (version counters, views)
+            chunk = self.act_norm.inverse(self.predict(self.obs_norm(obs_window)).float())
+        return chunk.clone()  # an ordinary tensor: callers may write into what they get
 
     def reset_episodes(self, n: int, seed: int = 0) -> None:
         self.sample_gen.manual_seed(seed)
