@@ -94,18 +94,30 @@ class OperationalSpaceController:
         tau = self.apply(err, None if wrench is None else np.reshape(wrench, (-1, 12)), rows)
         return tau[0] if single else tau
 
-    def apply(self, err: np.ndarray, wrench: np.ndarray | None, rows: np.ndarray) -> np.ndarray:
+    def read(self, i: int) -> None:
+        """Simulation i's state-dependent quantities (flange Jacobians, M^-1 J^T, M qd, bias)
+        into the batch buffers. The batched task calls it right after each physics step, while
+        that simulation's data is hot in the cache."""
+        sim = self.sims[i]
+        m, d = sim.model, sim.data
+        for jp, jr, body in self._jac_views[i]:
+            mujoco.mj_jacBody(m, d, jp, jr, body)
+        mujoco.mj_solveM(m, d, self._X[i], self._J[i])
+        mujoco.mj_mulM(m, d, self._mqd[i], d.qvel)
+        self._bias[i] = d.qfrc_bias
+
+    def write(self, i: int, tau: np.ndarray) -> None:
+        self.sims[i].data.ctrl[self.actuators] = tau
+
+    def apply(self, err: np.ndarray, wrench: np.ndarray | None, rows: np.ndarray,
+              fresh: bool = False, write: bool = True) -> np.ndarray:
         """The torque law for saturated errors (k, 12) of the simulations `rows`, with their
-        measured world wrenches (k, 12) (None: read them now); writes ctrl, returns (k, 13)."""
+        measured world wrenches (k, 12) (None: read them now); returns torques (k, 13).
+        fresh: `read` already ran for this state; write: put the torques into ctrl."""
         cfg, dofs = self.cfg, self.dofs
-        for i in rows:
-            sim = self.sims[i]
-            m, d = sim.model, sim.data
-            for jp, jr, body in self._jac_views[i]:
-                mujoco.mj_jacBody(m, d, jp, jr, body)
-            mujoco.mj_solveM(m, d, self._X[i], self._J[i])
-            mujoco.mj_mulM(m, d, self._mqd[i], d.qvel)
-            self._bias[i] = d.qfrc_bias
+        if not fresh:
+            for i in rows:
+                self.read(i)
         sel = slice(None) if len(rows) == len(self.sims) else rows
         J, X = self._J[sel], self._X[sel]
         mqd = self._mqd[sel][:, dofs]
@@ -118,9 +130,9 @@ class OperationalSpaceController:
         Jd = J[:, :, dofs]
         tau = (u_null[:, dofs] - (Jd.transpose(0, 2, 1) @ y[..., None])[..., 0]
                - self._damp * mqd + self._bias[sel][:, dofs])
-        act = self.actuators
-        for k, i in enumerate(rows):
-            self.sims[i].data.ctrl[act] = tau[k]
+        if write:
+            for k, i in enumerate(rows):
+                self.write(i, tau[k])
         return tau
 
     def _solve_lambda(self, A: np.ndarray, f: np.ndarray) -> np.ndarray:

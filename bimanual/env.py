@@ -107,16 +107,14 @@ class BimanualEnv(EnvBase):
     # ----------------------------------------------------------------------------- core
     def _pack(self, reward: bool) -> TensorDict:
         b = self.batch_size
-        f = torch.from_numpy(self._flags.copy())  # copies: the buffers are reused next step
-        if not b:
-            f = f[0]
+        flags = np.empty((self.n, 5), dtype=bool)  # a copy: the buffers are reused next step
+        flags[:, :4] = self._flags
+        flags[:, 4] = self._flags[:, 0] | self._flags[:, 1]
+        f = torch.from_numpy(flags).reshape(*b, 5).split(1, dim=-1)
         out = {
             "observation": torch.from_numpy(self._obs.astype(np.float32)).reshape(*b, OBS_DIM),
-            "terminated": f[..., 0:1],
-            "truncated": f[..., 1:2],
-            "done": f[..., 0:1] | f[..., 1:2],
-            "success": f[..., 2:3],
-            "unstable": f[..., 3:4],
+            "terminated": f[0], "truncated": f[1], "success": f[2], "unstable": f[3],
+            "done": f[4],
         }
         if reward:
             out["reward"] = torch.from_numpy(self._rew.astype(np.float32)).reshape(*b, 1)

@@ -95,6 +95,11 @@ class QuadInsertBatch:
         self._xmat = np.zeros((n,) + d.xmat.shape)
         self._site_xmat = np.zeros((n,) + d.site_xmat.shape)
         self._sensor = np.zeros((n,) + d.sensordata.shape)
+        self._qvel = np.zeros((n,) + d.qvel.shape)
+        self._warnings = np.zeros((n,) + d.warning.number.shape, dtype=d.warning.number.dtype)
+        self.flange_pos = np.zeros((n, 2, 3))  # true flange poses, world frame
+        self.flange_quat = np.zeros((n, 2, 4))
+        self._courses: list[np.ndarray | None] = [None] * n  # (T, arm, pos + quat)
         self._fb = np.array(sim.flange_bodies)
         self._sites = np.array(sim.ft_sites)
         # sensordata indices (arm, force/torque, xyz); bodies and local points of the key points
@@ -135,8 +140,9 @@ class QuadInsertBatch:
     def use_demo(self, i: int, demo: OriginalDemo) -> None:
         """Simulation i follows `demo`'s course (goal and time-indexed reference) from now on."""
         self.demos[i] = demo
-        self._goal[i] = demo.course[-2].reshape(2, 7)
-        self._ref[i] = demo.course[min(self.t[i], len(demo.course) - 1)].reshape(2, 7)
+        self._courses[i] = course = demo.course.reshape(-1, 2, 7)
+        self._goal[i] = course[-2]
+        self._ref[i] = course[min(self.t[i], len(course) - 1)]
 
     def refresh(self, rows: np.ndarray) -> None:
         """Read the simulations' current state (after a step, a reset or an outside edit):
@@ -152,6 +158,9 @@ class QuadInsertBatch:
         self._xmat[i] = d.xmat
         self._site_xmat[i] = d.site_xmat
         self._sensor[i] = d.sensordata
+        self._qvel[i] = d.qvel
+        self._warnings[i] = d.warning.number
+        self.osc.read(i)
 
     def _derive(self, rows: np.ndarray) -> None:
         sel = self._sel(rows)
@@ -161,42 +170,57 @@ class QuadInsertBatch:
         frames = self._xmat[sel][:, self._kp_bodies].reshape(-1, 2, 3, 3)
         self.key_points[sel] = (self._xpos[sel][:, self._kp_bodies, None]
                                 + self._kp_local @ frames.transpose(0, 1, 3, 2))
+        self.flange_pos[sel] = self._xpos[sel][:, self._fb]
+        self.flange_quat[sel] = self._xquat[sel][:, self._fb]
 
     def step(self, actions: np.ndarray, rows: np.ndarray) -> None:
-        """One control step of 18-D actions (k, 18) (validated by the caller) on `rows`."""
-        self.command(actions, rows)
-        for i in rows:
+        """One control step of 18-D actions (k, 18) (validated by the caller) on `rows`: the
+        batched algebra, then one pass over the simulations (torques, physics, reading the
+        new state while it is hot in the cache), then the batched features."""
+        tau = self.command(actions, rows, write=False)
+        for k, i in enumerate(rows):
             sim = self.sims[i]
+            self.osc.write(i, tau[k])
             mujoco.mj_step(sim.model, sim.data, self._n_substeps)
-        self.after_physics(rows)
+            self._read_stepped(i)
+        self._after_read(rows)
 
-    def command(self, actions: np.ndarray, rows: np.ndarray) -> None:
-        """Decode the actions into pose errors and write the OSC torques (held for the
-        substeps): target = measured pose advanced by the delta rotation and dt * velocity."""
+    def command(self, actions: np.ndarray, rows: np.ndarray, write: bool = True) -> np.ndarray:
+        """Decode the actions into pose errors and compute the OSC torques (written into ctrl
+        unless write=False; held for the substeps): target = measured pose advanced by the
+        delta rotation and dt * velocity."""
         R, valid = decode_6d(actions[:, _ROT_IDX].reshape(-1, 2, 6))
         self.invalid_rotations[rows] += (~valid).sum(1)
         vel = actions[:, _VEL_IDX].reshape(-1, 2, 3)
         err = self.osc.saturate(-self._dt * vel, -matrix_rotvec(R))
-        self.last_error[self._sel(rows)] = err
-        self.osc.apply(err, self.wrench[self._sel(rows)].reshape(-1, 12), rows)
+        sel = self._sel(rows)
+        self.last_error[sel] = err
+        return self.osc.apply(err, self.wrench[sel].reshape(-1, 12), rows, fresh=True, write=write)
 
     def after_physics(self, rows: np.ndarray) -> None:
-        """After the substeps: count the step, then read the new state once (wrench, key points,
-        force EWMA, success). A step that diverged only marks the simulation unstable."""
-        self.t[rows] += 1
-        stable = []
+        """After the substeps (run outside `step`): count the step, then read the new state
+        once (wrench, key points, force EWMA, success)."""
         for i in rows:
-            d = self.sims[i].data
-            if d.warning.number[self._divergence].any() or not np.isfinite(d.qvel).all():
-                self.unstable[i] = True
-                continue
-            stable.append(i)
-            self._gather(i)
-            course = self.demos[i].course
-            self._ref[i] = course[min(self.t[i], len(course) - 1)].reshape(2, 7)
-        if not stable:
-            return
-        rows = np.array(stable) if len(stable) < len(rows) else rows
+            self._read_stepped(i)
+        self._after_read(rows)
+
+    def _read_stepped(self, i: int) -> None:
+        self.t[i] += 1
+        self._gather(i)
+        c = self._courses[i]
+        self._ref[i] = c[min(self.t[i], len(c) - 1)]
+
+    def _after_read(self, rows: np.ndarray) -> None:
+        """The batched part of reading a step: a step that diverged only marks the simulation
+        unstable; the others get their wrench, key points, force EWMA and success."""
+        sel = self._sel(rows)
+        bad = ((self._warnings[sel][:, self._divergence] > 0).any(1)
+               | ~np.isfinite(self._qvel[sel]).all(1))
+        if bad.any():  # MuJoCo flagged a bad state (and reset the data itself)
+            self.unstable[rows[bad]] = True
+            rows = rows[~bad]
+            if not len(rows):
+                return
         self._derive(rows)
         sel = self._sel(rows)
         w = self.wrench[sel]
@@ -223,8 +247,9 @@ class QuadInsertBatch:
     def observe(self, rows: np.ndarray) -> np.ndarray:
         """(k, 36) observations of `rows` (with the observation noise)."""
         sel = self._sel(rows)
-        pos = self._xpos[sel][:, self._fb]
-        quat = self._xquat[sel][:, self._fb]
+        pos, quat = self.flange_pos[sel], self.flange_quat[sel]
+        if self.noisy_obs:
+            pos, quat = pos.copy(), quat.copy()
         peg = np.cbrt(self.pins[sel] - self.holes[sel])
         if self.noisy_obs:
             for k, i in enumerate(rows):
@@ -245,8 +270,8 @@ class QuadInsertBatch:
         sel = self._sel(rows)
         ref = self._ref[sel]
         terms = np.empty((len(rows), 2, 6))
-        terms[..., :3] = self._xpos[sel][:, self._fb] - ref[..., :3]
-        terms[..., 3:] = quat_mul(ref[..., 3:], quat_conj(self._xquat[sel][:, self._fb]))[..., 1:]
+        terms[..., :3] = self.flange_pos[sel] - ref[..., :3]
+        terms[..., 3:] = quat_mul(ref[..., 3:], quat_conj(self.flange_quat[sel]))[..., 1:]
         shaped = np.exp(-self._scales * terms * terms).sum((1, 2)) / 6.0 - 2 * r.time_penalty
         return shaped + np.where(self.success[sel], r.success_bonus, 0.0)
 
