@@ -126,6 +126,15 @@ class BimanualEnv(EnvBase):
         # every entry is built here on the CPU with the specs' shapes and dtypes: skip checks
         return TensorDict._new_unsafe(out, batch_size=b, device=self.device)
 
+    def _step_proc_data(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        """`_pack` already gives every reward and done key with its spec's shape and dtype, so
+        TorchRL's generic completion (spec lookups, missing-key filling) is skipped: it cost
+        as much per call as the task's own batched algebra. With `run_type_checks` on, the
+        generic path runs and checks them."""
+        if self.run_type_checks:
+            return super()._step_proc_data(next_tensordict)
+        return next_tensordict
+
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = np.ones(self.n, dtype=bool)
         if tensordict is not None and "_reset" in tensordict.keys():

@@ -22,7 +22,11 @@ import numpy as np
 IDENTITY_6D = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 _EYE = np.eye(3)
-_NEXT, _LAST = [1, 2, 0], [2, 0, 1]  # cross product index cycles
+# the cross product as a bilinear form: (x outer y).reshape(9) @ _CROSS = x cross y
+_CROSS = np.zeros((9, 3))
+for _k, (_i, _j) in enumerate(((1, 2), (2, 0), (0, 1))):
+    _CROSS[3 * _i + _j, _k], _CROSS[3 * _j + _i, _k] = 1.0, -1.0
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 # R (row-major 9) -> (skew vector (R21 - R12, R02 - R20, R10 - R01) / 2, trace)
 _SKEW_TRACE = np.zeros((9, 4))
 for _k, (_i, _j) in enumerate(((7, 5), (2, 6), (3, 1))):
@@ -76,7 +80,8 @@ def decode_6d(six: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     y = a2 - (x * a2).sum(-1, keepdims=True) * x
     n2 = np.sqrt(np.square(y).sum(-1, keepdims=True))
     y /= np.maximum(n2, 1e-300)
-    z = x[..., _NEXT] * y[..., _LAST] - x[..., _LAST] * y[..., _NEXT]  # x cross y
+    xy = x[..., :, None] * y[..., None, :]
+    z = xy.reshape(xy.shape[:-2] + (9,)) @ _CROSS  # x cross y
     R = np.stack([x, y, z], axis=-1)
     valid = ((n1 >= 1e-9) & (n2 >= 1e-9))[..., 0]
     if not valid.all():
@@ -115,7 +120,7 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
-    return np.asarray(q) * np.array([1.0, -1.0, -1.0, -1.0])
+    return np.asarray(q) * _CONJ
 
 
 def quat_normalize(q: np.ndarray) -> np.ndarray:

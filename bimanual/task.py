@@ -68,6 +68,7 @@ class QuadInsertBatch:
         self.grip_force = g.close_force * (cfg.noise.strong_grip_factor if cfg.noise.strong_grip
                                            else 1.0)
         s = cfg.task.success
+        self._tol = np.array([s.tol_xy, s.tol_xy, s.tol_z])  # per axis
         self._pin_local = np.array([[x, y, s.seated_dz] for x, y in s.points])
         self._hole_local = np.array([[x, y, 0.0] for x, y in s.points])
         r = cfg.task.reward
@@ -239,10 +240,8 @@ class QuadInsertBatch:
     # ------------------------------------------------------------------------ features
     def inserted(self, rows: np.ndarray) -> np.ndarray:
         """Every pin point within tol_xy (per axis) and tol_z of its hole point, true state."""
-        s = self.cfg.task.success
-        sel = self._sel(rows)
-        e = np.abs(self.pins[sel] - self.holes[sel])
-        return (e[..., :2] < s.tol_xy).all((1, 2)) & (e[..., 2] < s.tol_z).all(1)
+        kp = self.key_points[self._sel(rows)]
+        return (np.abs(kp[:, 0] - kp[:, 1]) < self._tol).all((1, 2))
 
     def observe(self, rows: np.ndarray) -> np.ndarray:
         """(k, 36) observations of `rows` (with the observation noise)."""
