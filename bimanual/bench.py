@@ -43,6 +43,13 @@ def _best_of(fn, repeats: int) -> float:
     return min(fn() for _ in range(repeats))
 
 
+def _side_by_side(a, b, repeats: int) -> tuple[float, float]:
+    """Best of `repeats` for two measurements taken alternately, so that both see the same
+    moments of a shared machine (their ratio is the figure that counts)."""
+    pairs = [(a(), b()) for _ in range(repeats)]
+    return min(p[0] for p in pairs), min(p[1] for p in pairs)
+
+
 class _Recorded:
     """An env brought to the carrying phase by the expert, plus a recorded stretch of expert
     actions and the controls they produced: env and raw MuJoCo replay the same trajectory."""
@@ -134,8 +141,7 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
             expert.act()
         return (time.perf_counter() - t0) / 500
 
-    raw_s = _best_of(rec.raw, repeats)
-    env_s = _best_of(rec.stepped, repeats)
+    raw_s, env_s = _side_by_side(rec.raw, rec.stepped, repeats)
     out = {
         "raw_mujoco_ms_per_step": raw_s * 1e3,
         "env_ms_per_step": env_s * 1e3,
@@ -149,8 +155,7 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
     for n in (10, 32):
         benv = make_env("zero_noise", seed=0, num_envs=n, progress=False, demos=env.demos)
         brec = _Recorded(benv, max(50, steps * 4 // n), warmup)
-        braw = _best_of(brec.raw, repeats)
-        benv_s = _best_of(brec.stepped, repeats)
+        braw, benv_s = _side_by_side(brec.raw, brec.stepped, repeats)
         out.update({f"batched{n}_raw_ms_per_sim_step": braw * 1e3,
                     f"batched{n}_env_ms_per_sim_step": benv_s * 1e3,
                     f"batched{n}_ratio_env_to_raw": benv_s / braw})
@@ -209,7 +214,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default="outputs/bench/env.json")
     p.add_argument("--steps", type=int, default=400)
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--no-collection", action="store_true", help="skip the 1-vs-2-process collection")
     args = p.parse_args(argv)
     res = bench_env(args.steps, args.repeats)

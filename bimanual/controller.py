@@ -52,6 +52,12 @@ class OperationalSpaceController:
         # per-simulation views the MuJoCo calls write into, made once
         self._jac_views = [[(self._J[i, 6 * k:6 * k + 3], self._J[i, 6 * k + 3:6 * k + 6], b)
                             for k, b in enumerate(sim.flange_bodies)] for i in range(n)]
+        # MjData's arrays keep their buffers for the data's lifetime: their views are made once
+        act = self.actuators
+        contiguous = np.array_equal(act, np.arange(act[0], act[0] + len(act)))
+        self._ctrl = [s.data.ctrl[act[0]:act[-1] + 1] if contiguous else None for s in self.sims]
+        self._qvel = [s.data.qvel for s in self.sims]
+        self._bias_src = [s.data.qfrc_bias for s in self.sims]
         k = np.asarray(cfg.axis_stiffness, dtype=float)
         self._gain = np.concatenate([cfg.kp * k, np.full(3, cfg.ko)] * 2)
         self._max_err = np.array([cfg.max_lin_vel * cfg.kv / cfg.kp,
@@ -103,11 +109,14 @@ class OperationalSpaceController:
         for jp, jr, body in self._jac_views[i]:
             mujoco.mj_jacBody(m, d, jp, jr, body)
         mujoco.mj_solveM(m, d, self._X[i], self._J[i])
-        mujoco.mj_mulM(m, d, self._mqd[i], d.qvel)
-        self._bias[i] = d.qfrc_bias
+        mujoco.mj_mulM(m, d, self._mqd[i], self._qvel[i])
+        np.copyto(self._bias[i], self._bias_src[i])
 
     def write(self, i: int, tau: np.ndarray) -> None:
-        self.sims[i].data.ctrl[self.actuators] = tau
+        if self._ctrl[i] is not None:
+            np.copyto(self._ctrl[i], tau)
+        else:
+            self.sims[i].data.ctrl[self.actuators] = tau
 
     def apply(self, err: np.ndarray, wrench: np.ndarray | None, rows: np.ndarray,
               fresh: bool = False, write: bool = True) -> np.ndarray:
@@ -127,9 +136,8 @@ class OperationalSpaceController:
             wrench = np.stack([self.sims[i].wrench_world().reshape(12) for i in rows])
         f = self._gain * err + cfg.admittance_gain * wrench + (X @ u_null[..., None])[..., 0]
         y = self._solve_lambda(J @ X.transpose(0, 2, 1), f)
-        Jd = J[:, :, dofs]
-        tau = (u_null[:, dofs] - (Jd.transpose(0, 2, 1) @ y[..., None])[..., 0]
-               - self._damp * mqd + self._bias[sel][:, dofs])
+        full = u_null - (J.transpose(0, 2, 1) @ y[..., None])[..., 0] + self._bias[sel]
+        tau = full[:, dofs] - self._damp * mqd
         if write:
             for k, i in enumerate(rows):
                 self.write(i, tau[k])

@@ -101,6 +101,11 @@ class QuadInsertBatch:
         self.flange_pos = np.zeros((n, 2, 3))  # true flange poses, world frame
         self.flange_quat = np.zeros((n, 2, 4))
         self._courses: list[np.ndarray | None] = [None] * n  # (T, arm, pos + quat)
+        # (batch row, MjData array) pairs, made once: MjData keeps its buffers for its lifetime
+        self._copies = [[(self._xpos[i], s.data.xpos), (self._xquat[i], s.data.xquat),
+                         (self._xmat[i], s.data.xmat), (self._site_xmat[i], s.data.site_xmat),
+                         (self._sensor[i], s.data.sensordata), (self._qvel[i], s.data.qvel),
+                         (self._warnings[i], s.data.warning.number)] for i, s in enumerate(sims)]
         self._fb = np.array(sim.flange_bodies)
         self._sites = np.array(sim.ft_sites)
         # sensordata indices (arm, force/torque, xyz); bodies and local points of the key points
@@ -153,14 +158,8 @@ class QuadInsertBatch:
         self._derive(rows)
 
     def _gather(self, i: int) -> None:
-        d = self.sims[i].data
-        self._xpos[i] = d.xpos
-        self._xquat[i] = d.xquat
-        self._xmat[i] = d.xmat
-        self._site_xmat[i] = d.site_xmat
-        self._sensor[i] = d.sensordata
-        self._qvel[i] = d.qvel
-        self._warnings[i] = d.warning.number
+        for dst, src in self._copies[i]:
+            np.copyto(dst, src)
         self.osc.read(i)
 
     def _derive(self, rows: np.ndarray) -> None:
