@@ -104,11 +104,13 @@ class _Recorded:
         return (time.perf_counter() - t0) / (self.steps * len(sims))
 
     def stepped(self) -> float:
-        """Seconds per control step per simulation through `env.step`."""
+        """Seconds per control step per simulation through `env.step`. Each step gets an
+        action TensorDict without a "next" entry, as in a rollout (env.step writes "next"
+        into its input, and a preset "next" would take TorchRL's merge path)."""
         self.restore()
         t0 = time.perf_counter()
         for td in self.actions:
-            self.env.step(td)
+            self.env.step(td).pop("next")
         return (time.perf_counter() - t0) / (self.steps * len(self.tasks))
 
 
