@@ -86,9 +86,12 @@ def check_config(cfg: DictConfig) -> base.AlgoConfig:
         raise ConfigError(f"demos={cfg.demos} must be >= 1")
     if cfg.seed < 0:
         raise ConfigError(f"seed={cfg.seed} must be >= 0")
-    for key in ("num_evals", "rollouts", "horizon"):
+    for key in ("num_evals", "rollouts", "horizon", "workers"):
         if cfg.eval[key] < 1:
             raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
+    if cfg.eval.rollouts % cfg.eval.workers:
+        raise ConfigError(f"eval.rollouts={cfg.eval.rollouts} must be a multiple of "
+                          f"eval.workers={cfg.eval.workers} (each process steps the same share)")
     if cfg.eval.starts not in EVAL_STARTS:
         raise ConfigError(f"eval.starts={cfg.eval.starts!r} is not a valid choice; valid: "
                           f"{', '.join(EVAL_STARTS)} (train: the training demos' starts, as the "
@@ -123,6 +126,9 @@ def resolve_device(name: str) -> torch.device:
 EVAL_STARTS = ("train", "val")
 # keys that may change between a run and its resume (a GPU run may resume on a CPU)
 RESUMABLE_KEYS = ("threads", "logger", "progress", "device")
+# settings added after runs were already on disk, with the value that behaves as those runs
+# did: a saved config without them still matches when they have this value
+ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1}
 
 
 # ------------------------------------------------------------------------------ pieces
@@ -175,6 +181,10 @@ def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
         return
     saved = OmegaConf.to_container(OmegaConf.load(saved_path))
     now = OmegaConf.to_container(OmegaConf.create(OmegaConf.to_yaml(cfg, resolve=True)))
+    for (group, key), value in ADDED_SETTINGS.items():
+        if (isinstance(saved.get(group), dict) and key not in saved[group]
+                and now.get(group, {}).get(key) == value):
+            saved[group][key] = value
     diff = sorted(k for k in set(saved) | set(now)
                   if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k))
     if diff:
@@ -284,7 +294,7 @@ def run(cfg: DictConfig) -> float:
                                  expert_labels=expert_labels, progress=False)
 
     eval_env = make_env(env_cfg, num_envs=int(cfg.eval.rollouts), horizon=int(cfg.eval.horizon),
-                        demos=eval_demos, progress=False)
+                        demos=eval_demos, progress=False, workers=int(cfg.eval.workers))
     bar = None
     ctx = base.Context(dataset=dataset, obs_dim=eval_env.observation_spec["observation"].shape[-1],
                        act_dim=eval_env.action_spec.shape[-1], seed=seed, log=logger,
@@ -345,6 +355,7 @@ def run(cfg: DictConfig) -> float:
     finally:
         bar.close()
         algo.close()
+        eval_env.close()  # a split env's worker processes end here
     best = max(evaluations, key=lambda e: e["return_mean"])
     results = {
         "algorithm": cfg.algo.name, "env": env_cfg.name, "demos": int(cfg.demos),

@@ -19,7 +19,7 @@ __all__ = ["make_env", "EnvConfig", "env_levels", "load_env_config"]
 def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = None,
              horizon: int | str = "eval", seed: int | None = None, demos=None,
              overrides: list[str] | None = None, device: str = "cpu", progress: bool = True,
-             expert_labels: bool = False):
+             expert_labels: bool = False, workers: int = 1):
     """A TorchRL env of the task at a noise level.
 
     noise: a level name (`env_levels()`) or a ready `EnvConfig`.
@@ -29,6 +29,7 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
         default: a small cached pool generated on first use.
     overrides: Hydra-style `key=value` strings on the env config, e.g. ["controller.kp=25"].
     expert_labels: add `expert_action` (the two-stage expert's noisy action) to every output.
+    workers: step the num_envs simulations in that many processes (`bimanual.parallel`).
     """
     from bimanual.course import OriginalDemo, load_demos
     from bimanual.demos import default_start_demos
@@ -54,5 +55,13 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
         demos = load_demos(demos)
     if not all(isinstance(d, OriginalDemo) for d in demos):
         raise TypeError("demos must be OriginalDemo objects or a path to an original-demo .npz")
+    if workers > 1:
+        import functools
+
+        from bimanual.parallel import SplitEnv
+
+        factory = functools.partial(BimanualEnv, cfg, list(demos), horizon=steps, seed=seed,
+                                    device=device, expert_labels=expert_labels)
+        return SplitEnv(factory, num_envs or 1, workers)
     return BimanualEnv(cfg, list(demos), num_envs=num_envs, horizon=steps, seed=seed,
                        device=device, expert_labels=expert_labels)

@@ -212,16 +212,52 @@ def bench_collection(sims_per_process: int = 8, horizon: int = 400,
     return out
 
 
+def bench_split_evaluation(rollouts: int = 16, horizon: int = 300,
+                           workers: tuple[int, ...] = (1, 2), repeats: int = 2) -> dict:
+    """Env steps/s of one evaluation (`run_evaluation`, the policy in this process) with its
+    simulations stepped here (1) or split over 2 processes (`make_env(..., workers=2)`)."""
+    from tensordict.nn import TensorDictModule
+
+    from algorithms.common.evaluation import run_evaluation
+    from bimanual import make_env
+    from bimanual.demos import default_start_demos
+
+    class Policy(TensorDictModule):
+        def reset(self, n, seed):
+            torch.manual_seed(seed)
+
+    cfg = load_env_config("zero_noise", ["num_start_states=2"])
+    demos = default_start_demos(cfg, progress=False)
+    policy = Policy(_NoisyHold(), in_keys=["observation"], out_keys=["action"])
+    out = {}
+    for w in workers:
+        env = make_env(cfg, num_envs=rollouts, horizon=horizon, demos=demos, progress=False,
+                       workers=w)
+        best = 0.0
+        for r in range(repeats + 1):  # the first one warms up
+            env.reseed(np.random.SeedSequence(r))
+            res = run_evaluation(env, policy, seed=r, keep_samples=False)
+            if r:
+                best = max(best, res["env_steps"] / res["wall_s"])
+        env.close()
+        out[f"eval_{w}proc_steps_per_s"] = best
+    if 1 in workers and 2 in workers:
+        out["eval_scaling_2_over_1"] = out["eval_2proc_steps_per_s"] / out["eval_1proc_steps_per_s"]
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default="outputs/bench/env.json")
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--repeats", type=int, default=7)
-    p.add_argument("--no-collection", action="store_true", help="skip the 1-vs-2-process collection")
+    p.add_argument("--no-collection", action="store_true",
+                   help="skip the 1-vs-2-process collection and evaluation")
     args = p.parse_args(argv)
     res = bench_env(args.steps, args.repeats)
     if not args.no_collection:
         res.update(bench_collection())
+        res.update(bench_split_evaluation())
     res = {k: round(v, 4) if isinstance(v, float) else v for k, v in res.items()}
     report = {"results": res, "targets": TARGETS, "aims": AIMS,
               "meets_targets": {k: res[k] <= v for k, v in TARGETS.items() if k in res},

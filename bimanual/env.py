@@ -96,6 +96,12 @@ class BimanualEnv(EnvBase):
         """Seed the start draws and every simulation's noise from one seed sequence."""
         self._set_seed(seed)
 
+    part = 0  # this env's share of a batch split over processes (`bimanual.parallel`)
+
+    def reseed_part(self, seeds: list[np.random.SeedSequence]) -> None:
+        """`reseed` with this share's sequence (a split batch sends every worker the list)."""
+        self.reseed(seeds[self.part])
+
     def _set_seed(self, seed: int | np.random.SeedSequence | None):
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         children = ss.spawn(self.n + 1)

@@ -34,6 +34,7 @@ data:
 eval:
   num_evals: 10        # evenly spaced over training
   rollouts: 10         # per evaluation, stepped as one batch
+  workers: 1           # processes that step the simulations (rollouts: a multiple of it; 1: this process)
   starts: train        # train: original demos of the training split (the paper) | val: held out
   horizon: ${env.task.eval_horizon}
   train_horizon: ${env.task.train_horizon}   # horizon of training rollouts (DAgger)

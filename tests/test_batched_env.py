@@ -67,3 +67,37 @@ def test_finished_simulations_wait_while_the_others_step(demos):
         assert torch.equal(out["observation"][1], one["observation"])
         assert torch.equal(out["reward"][1], one["reward"])
     assert np.array_equal(env.batch.sims[0].get_state(), frozen)
+
+
+class _Hold(torch.nn.Module):
+    def forward(self, obs):
+        a = torch.zeros(*obs.shape[:-1], 18)
+        a[..., [0, 3, 9, 12]] = 1.0
+        a[..., [6, 15]] = 0.002 * torch.sin(obs[..., :1].sum(-1, keepdim=True) * 50).squeeze(-1)[..., None]
+        return a
+
+
+def test_evaluation_split_over_two_processes(demos):
+    """workers=2: the simulations are stepped by two processes, the policy here; the same
+    seed gives the same evaluation, another seed other episodes; counters add up."""
+    from tensordict.nn import TensorDictModule
+
+    from algorithms.common.evaluation import scheduled_evaluation
+
+    class Policy(TensorDictModule):
+        def reset(self, n, seed):
+            pass
+
+    policy = Policy(_Hold(), in_keys=["observation"], out_keys=["action"])
+    env = make_env("high_noise", demos=demos, num_envs=4, horizon=25, workers=2, progress=False)
+    try:
+        assert env.n == 4 and env.observation_spec["observation"].shape[-1] == 36
+        a, b = (scheduled_evaluation(env, policy, 0, 0, keep_samples=False) for _ in range(2))
+        other = scheduled_evaluation(env, policy, 1, 0, keep_samples=False)
+        assert a["returns"] == b["returns"] and a["env_steps"] == 4 * 25
+        assert a["returns"] != other["returns"]
+        assert set(env.counters()) == {"invalid_rotations", "singular_steps"}
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="multiple of the workers"):
+        make_env("zero_noise", demos=demos, num_envs=3, horizon=5, workers=2, progress=False)

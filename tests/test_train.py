@@ -142,6 +142,18 @@ def test_evaluation_on_held_out_starts(warm, tmp_path):
                         & {d.seed for d in load_demos(train_demos[0])})
 
 
+def test_evaluation_stepped_by_two_processes_and_reevaluated_alike(warm, tmp_path):
+    r = train(["algo=bc", "eval.workers=2", f"hydra.run.dir={tmp_path}/run"], warm)
+    assert r.returncode == 0, r.stdout + r.stderr
+    res = check_results(tmp_path / "run", "bc")
+    e = evaluate([f"run={tmp_path}/run"])  # the run's eval.workers by default
+    assert e.returncode == 0, e.stdout + e.stderr
+    (out,) = (tmp_path / "run" / "eval").glob("*.json")
+    again = json.loads(out.read_text())
+    assert again["workers"] == 2 and again["reproduces_stored"] is True
+    assert again["evaluation"]["returns"] == res["best"]["returns"]
+
+
 def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
     args = ["algo=bc", "algo.iterations=1600", "eval.num_evals=4"]
     full = train(args + [f"hydra.run.dir={tmp_path}/full"], data)
@@ -177,6 +189,7 @@ def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
     (["precision=16"], "valid: 32, bf16"),
     (["demos=3"], "holds 2"),
     (["env.controller.kp=25"], "another scene/controller/task/expert config"),
+    (["eval.workers=3"], "eval.rollouts=2 must be a multiple of eval.workers=3"),
 ])
 def test_bad_input_fails_before_training(override, msg, warm, tmp_path):
     r = train([*override, f"hydra.run.dir={tmp_path}/bad"], warm)

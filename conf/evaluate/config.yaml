@@ -1,6 +1,6 @@
 # Its own config directory (so that `env=` is a plain value, not train.py's env group).
 # `python evaluate.py run=<run dir> [ckpt=best|last] [rollouts=N] [seed=S] [env=<level>]
-#  [eval.starts=train|val] [device=...] [name=...]`: evaluate a saved policy of a run again.
+#  [eval.starts=train|val] [eval.workers=W] [device=...] [name=...]`: evaluate a saved policy of a run again.
 defaults:
   - override hydra/job_logging: stdout
   - _self_
@@ -14,6 +14,7 @@ device: auto
 name: null        # file name under <run>/eval/; null: from the settings
 eval:
   starts: null    # null: the run's eval.starts | train | val
+  workers: null   # processes that step the rollouts; null: the run's eval.workers (1 if it has none)
 
 hydra:
   output_subdir: null
