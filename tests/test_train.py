@@ -238,3 +238,19 @@ def test_reevaluation_elsewhere_and_bad_input(warm, tmp_path):
     bad = evaluate([f"run={other}"])
     assert bad.returncode != 0 and "holds a 'bc' policy" in bad.stderr
     assert snapshot == {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}
+
+
+def test_runs_saved_before_a_setting_existed_still_match(tmp_path):
+    """A run written before eval.workers / DAgger's algo.workers existed matches a config that
+    has them at the value that behaves as it did; any other value is a difference."""
+    from omegaconf import OmegaConf
+
+    import train as train_module
+
+    now = {"seed": 0, "eval": {"rollouts": 2, "workers": 1}, "algo": {"name": "dagger", "workers": 1}}
+    saved = {"seed": 0, "eval": {"rollouts": 2}, "algo": {"name": "dagger"}}
+    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(saved)))
+    train_module.check_resumable(tmp_path, OmegaConf.create(now))  # no error
+    now["eval"]["workers"] = 2
+    with pytest.raises(train_module.ConfigError, match="differs in: eval"):
+        train_module.check_resumable(tmp_path, OmegaConf.create(now))
