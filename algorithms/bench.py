@@ -85,13 +85,13 @@ def weight_bytes_per_call(name: str, algo, batch: int) -> int:
 
 
 class SyntheticDataset:
-    """Random transitions with the real shapes (observation 36, action 18, episodes)."""
+    """Random transitions, by default with the real shapes (observation 36, action 18)."""
 
-    def __init__(self, n_eps=20, length=200):
+    def __init__(self, n_eps=20, length=200, obs_dim=36, act_dim=18):
         g = torch.Generator().manual_seed(0)
         n = n_eps * length
-        self.data = TensorDict({"observation": torch.randn(n, 36, generator=g),
-                                "action": torch.randn(n, 18, generator=g),
+        self.data = TensorDict({"observation": torch.randn(n, obs_dim, generator=g),
+                                "action": torch.randn(n, act_dim, generator=g),
                                 "episode": torch.arange(n_eps).repeat_interleave(length)}, [n])
 
 

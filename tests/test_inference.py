@@ -8,21 +8,17 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from algorithms.bench import SyntheticDataset
 from algorithms.common.base import Context, build
 from algorithms.diffusion import ConditionalUNet1D
 
 
-class _Data:
-    def __init__(self, n_eps=3, length=20):
-        g = torch.Generator().manual_seed(0)
-        n = n_eps * length
-        self.data = TensorDict({"observation": torch.randn(n, 6, generator=g),
-                                "action": torch.randn(n, 4, generator=g),
-                                "episode": torch.arange(n_eps).repeat_interleave(length)}, [n])
+def _data():
+    return SyntheticDataset(n_eps=3, length=20, obs_dim=6, act_dim=4)
 
 
 def _algo(name, **cfg):
-    d = _Data()
+    d = _data()
     ctx = Context(dataset=d, obs_dim=6, act_dim=4, seed=0)
     return build(dict(cfg, name=name), ctx)
 
