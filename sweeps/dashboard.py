@@ -36,8 +36,8 @@ def free_port(host: str, wanted: int) -> int:
         return s.getsockname()[1]
 
 
-# Straight to localhost: an http_proxy in the environment (CI has one for the package
-# registries) must not stand between the dashboard and its own servers.
+# Straight to localhost: an http_proxy in the environment (a CI runner or a cluster may set
+# one) must not stand between the dashboard and its own servers.
 DIRECT = urllib.request.build_opener(urllib.request.ProxyHandler({}))
 
 
