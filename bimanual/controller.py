@@ -31,7 +31,7 @@ from bimanual.sim import Simulation
 def quat_error_rotvec(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (..., 3) of error quaternions, the shortest way (MuJoCo's quat2Vel)."""
     v = q[..., 1:]
-    s = np.sqrt((v * v).sum(-1))
+    s = np.sqrt(np.vecdot(v, v))
     angle = 2.0 * np.arctan2(s, q[..., 0])
     angle = np.where(angle > np.pi, angle - 2.0 * np.pi, angle)
     return v * np.where(s > 0, angle / np.maximum(s, 1e-300), 0.0)[..., None]
@@ -71,7 +71,7 @@ class OperationalSpaceController:
     def saturate(self, pos_err: np.ndarray, rot_err: np.ndarray) -> np.ndarray:
         """(k, 12) [pos, rot] per arm from (k, 2, 3) errors, each clipped to its maximum norm."""
         e = np.stack([pos_err, rot_err], axis=2)  # (k, arm, pos/rot, xyz)
-        norm = np.sqrt((e * e).sum(-1))
+        norm = np.sqrt(np.vecdot(e, e))
         e *= np.minimum(1.0, self._max_err / np.maximum(norm, 1e-300))[..., None]
         return e.reshape(len(e), 12)
 

@@ -75,10 +75,10 @@ def decode_6d(six: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     an encoding that defines no rotation gives the identity and valid False."""
     six = np.asarray(six, dtype=float)
     a1, a2 = six[..., 0::2], six[..., 1::2]  # first and second column
-    n1 = np.sqrt(np.square(a1).sum(-1, keepdims=True))
+    n1 = np.sqrt(np.vecdot(a1, a1))[..., None]  # vecdot: one gufunc, cheaper than sum
     x = a1 / np.maximum(n1, 1e-300)
-    y = a2 - (x * a2).sum(-1, keepdims=True) * x
-    n2 = np.sqrt(np.square(y).sum(-1, keepdims=True))
+    y = a2 - np.vecdot(x, a2)[..., None] * x
+    n2 = np.sqrt(np.vecdot(y, y))[..., None]
     y /= np.maximum(n2, 1e-300)
     xy = x[..., :, None] * y[..., None, :]
     z = xy.reshape(xy.shape[:-2] + (9,)) @ _CROSS  # x cross y
@@ -106,7 +106,7 @@ def matrix_rotvec(R: np.ndarray) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     st = R.reshape(R.shape[:-2] + (9,)) @ _SKEW_TRACE  # sin * axis (3), trace
     skew, cos = st[..., :3], 0.5 * (st[..., 3] - 1.0)
-    sin = np.sqrt(np.square(skew).sum(-1))
+    sin = np.sqrt(np.vecdot(skew, skew))
     out = skew * (np.arctan2(sin, cos) / np.maximum(sin, 1e-300))[..., None]
     large = cos < 0
     if large.any():

@@ -214,8 +214,8 @@ class QuadInsertBatch:
         """The batched part of reading a step: a step that diverged only marks the simulation
         unstable; the others get their wrench, key points, force EWMA and success."""
         sel = self._sel(rows)
-        bad = ((self._warnings[sel][:, self._divergence] > 0).any(1)
-               | ~np.isfinite(self._qvel[sel]).all(1))
+        bad = ((self._warnings[sel][:, self._divergence].max(1) > 0)
+               | ~np.isfinite(np.add.reduce(self._qvel[sel], 1)))  # NaN/inf anywhere shows in the sum
         if bad.any():  # MuJoCo flagged a bad state (and reset the data itself)
             self.unstable[rows[bad]] = True
             rows = rows[~bad]
