@@ -100,7 +100,8 @@ def evaluate(cfg: DictConfig) -> dict:
     eval_env_cfg = train_env_cfg if cfg.env is None else load_env_config(str(cfg.env))
     demos = start_demos(run_cfg, train_env_cfg, dataset, starts)  # shared by all noise levels
     rollouts = int(cfg.rollouts or run_cfg.eval.rollouts)
-    workers = int(cfg.eval.workers or run_cfg.eval.get("workers", 1))
+    run_workers = int(run_cfg.eval.get("workers", 1))  # runs from before eval.workers: 1
+    workers = int(cfg.eval.workers or run_workers)
     if workers < 1 or rollouts % workers:
         raise ConfigError(f"eval.workers={workers} must be >= 1 and divide rollouts={rollouts}")
     env = make_env(eval_env_cfg, num_envs=rollouts, horizon=int(run_cfg.eval.horizon), demos=demos,
@@ -115,7 +116,7 @@ def evaluate(cfg: DictConfig) -> dict:
     ev.update(step=algo.step, eval_index=k)
     same = (seed == int(run_cfg.seed) and starts == str(run_cfg.eval.starts)
             and eval_env_cfg.name == train_env_cfg.name and rollouts == int(run_cfg.eval.rollouts)
-            and workers == int(run_cfg.eval.get("workers", 1)))
+            and workers == run_workers)
     result = {"run": str(run_dir), "ckpt": str(cfg.ckpt), "algorithm": algo.name,
               "trained_env": train_env_cfg.name, "env": eval_env_cfg.name, "eval_starts": starts,
               "rollouts": rollouts, "workers": workers, "seed": seed, "device": str(device),

@@ -119,12 +119,13 @@ class DAgger(GaussianImitator):
         if self._collector is None:
             cfg = self.cfg
             per_worker = cfg.rollouts_per_round // cfg.workers
+            frames = cfg.rollouts_per_round * self.horizon
             if cfg.workers == 1:
                 self._env = self.ctx.make_env(per_worker, expert_labels=True)
                 self._mixture = BetaMixture(self._acting, cfg.beta0)
                 self._collector = Collector(
-                    self._env, self._mixture, frames_per_batch=cfg.rollouts_per_round * self.horizon,
-                    total_frames=-1, reset_at_each_iter=True, auto_register_policy_transforms=False)
+                    self._env, self._mixture, frames_per_batch=frames, total_frames=-1,
+                    reset_at_each_iter=True, auto_register_policy_transforms=False)
             else:
                 on_cpu = self.device.type == "cpu"  # the workers' copy lives on the CPU
                 norm, net = ((self.norm, self.net) if on_cpu else
@@ -133,8 +134,8 @@ class DAgger(GaussianImitator):
                                             cfg.beta0)
                 self._collector = MultiSyncCollector(
                     [self.ctx.env_factory(per_worker, True)] * cfg.workers, self._mixture,
-                    frames_per_batch=cfg.rollouts_per_round * self.horizon, total_frames=-1,
-                    reset_at_each_iter=True, cat_results="stack")
+                    frames_per_batch=frames, total_frames=-1, reset_at_each_iter=True,
+                    cat_results="stack")
             self._iterator = iter(self._collector)
         return self._collector
 
@@ -154,7 +155,6 @@ class DAgger(GaussianImitator):
         cfg = self.cfg
         collector = self._ensure_collector()
         self._mixture.beta.fill_(self.beta(round_index))
-        seed = self.ctx.torch_seed(Purpose.COLLECTION, round_index)
         if cfg.workers == 1:
             self._env.reseed(self.ctx.seed_stream(Purpose.COLLECTION, round_index))
             self._acting.reset(cfg.rollouts_per_round, self.ctx.torch_seed(Purpose.COLLECTION, round_index, 1))
@@ -164,7 +164,8 @@ class DAgger(GaussianImitator):
                 novice.norm.load_state_dict(self.norm.state_dict())
                 novice.net.load_state_dict(self.net.state_dict())
             collector.update_policy_weights_()
-            collector.set_seed(seed % 2**32)  # workers seed their env, torch and numpy with it
+            # workers seed their env, torch and numpy with it (numpy takes 32 bits)
+            collector.set_seed(self.ctx.torch_seed(Purpose.COLLECTION, round_index) % 2**32)
         batch = next(self._iterator)
         return batch.reshape(-1).select("observation", "action", "expert_action")
 

@@ -216,19 +216,14 @@ def bench_split_evaluation(rollouts: int = 16, horizon: int = 300,
                            workers: tuple[int, ...] = (1, 2), repeats: int = 2) -> dict:
     """Env steps/s of one evaluation (`run_evaluation`, the policy in this process) with its
     simulations stepped here (1) or split over 2 processes (`make_env(..., workers=2)`)."""
-    from tensordict.nn import TensorDictModule
-
     from algorithms.common.evaluation import run_evaluation
+    from algorithms.common.policy import ActingPolicy
     from bimanual import make_env
     from bimanual.demos import default_start_demos
 
-    class Policy(TensorDictModule):
-        def reset(self, n, seed):
-            torch.manual_seed(seed)
-
     cfg = load_env_config("zero_noise", ["num_start_states=2"])
     demos = default_start_demos(cfg, progress=False)
-    policy = Policy(_NoisyHold(), in_keys=["observation"], out_keys=["action"])
+    policy = ActingPolicy(_NoisyHold(), "cpu", reset=lambda n, seed: torch.manual_seed(seed))
     out = {}
     for w in workers:
         env = make_env(cfg, num_envs=rollouts, horizon=horizon, demos=demos, progress=False,

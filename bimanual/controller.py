@@ -39,8 +39,7 @@ def quat_error_rotvec(q: np.ndarray) -> np.ndarray:
 
 class OperationalSpaceController:
     def __init__(self, sims: Simulation | list[Simulation], cfg: ControllerConfig):
-        self.single = isinstance(sims, Simulation)
-        self.sims = [sims] if self.single else list(sims)
+        self.sims = [sims] if isinstance(sims, Simulation) else list(sims)
         self.cfg = cfg
         sim = self.sims[0]
         n, nv = len(self.sims), sim.model.nv
@@ -93,12 +92,10 @@ class OperationalSpaceController:
     def compute(self, target_pos: np.ndarray, target_quat: np.ndarray,
                 wrench: np.ndarray | None = None, rows: np.ndarray | None = None) -> np.ndarray:
         """Torques for flange targets; writes them into each simulation's ctrl."""
-        single = np.ndim(target_pos) == 2
         rows = self.rows_all if rows is None else rows
-        err = self.pose_error(np.reshape(target_pos, (-1, 2, 3)),
-                              np.reshape(target_quat, (-1, 2, 4)), rows)
+        err = self.pose_error(target_pos, target_quat, rows).reshape(-1, 12)
         tau = self.apply(err, None if wrench is None else np.reshape(wrench, (-1, 12)), rows)
-        return tau[0] if single else tau
+        return tau[0] if np.ndim(target_pos) == 2 else tau
 
     def read(self, i: int) -> None:
         """Simulation i's state-dependent quantities (flange Jacobians, M^-1 J^T, M qd, bias)

@@ -40,7 +40,6 @@ class SplitEnv:
         self.penv.start()
         self.observation_spec = self.penv.observation_spec
         self.action_spec = self.penv.action_spec
-        self.horizon = None
 
     def reseed(self, seed: np.random.SeedSequence) -> None:
         self.penv.reseed_part(seed.spawn(self.workers))

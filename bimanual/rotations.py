@@ -14,8 +14,6 @@ decodes every simulation's action in one call.
 """
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 

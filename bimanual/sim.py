@@ -100,10 +100,16 @@ class Simulation:
     def set_gripper_force(self, force: float) -> None:
         self.data.ctrl[self.gripper_actuators] = force
 
-    _DIVERGENCE = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                    mujoco.mjtWarning.mjWARN_BADQPOS)]
+    _DIVERGENCE = np.array([int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
+                                             mujoco.mjtWarning.mjWARN_BADQVEL,
+                                             mujoco.mjtWarning.mjWARN_BADQPOS)])
+
+    @classmethod
+    def diverged(cls, warning_counts: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """MuJoCo flagged a bad state since the last restore (it then resets the data itself)
+        or a velocity is not finite; vectorised over leading axes (a batch of simulations)."""
+        return ((warning_counts[..., cls._DIVERGENCE].max(-1) > 0)
+                | ~np.isfinite(np.add.reduce(qvel, -1)))  # NaN or inf anywhere shows in the sum
 
     def is_unstable(self) -> bool:
-        """MuJoCo flagged a bad state since the last restore (it then resets the data itself)."""
-        w = self.data.warning
-        return any(w[i].number > 0 for i in self._DIVERGENCE) or not np.isfinite(self.data.qvel).all()
+        return bool(self.diverged(self.data.warning.number, self.data.qvel))

@@ -113,7 +113,6 @@ class QuadInsertBatch:
                                  for f, t in zip(sim.force_adr, sim.torque_adr)])
         self._kp_bodies = np.array([sim.peg_body, sim.object_body])
         self._kp_local = np.stack([self._pin_local, self._hole_local])
-        self._divergence = np.array(Simulation._DIVERGENCE)
         self._n_substeps = cfg.scene.physics.n_substeps
         self._dt = sim.control_dt
 
@@ -214,8 +213,7 @@ class QuadInsertBatch:
         """The batched part of reading a step: a step that diverged only marks the simulation
         unstable; the others get their wrench, key points, force EWMA and success."""
         sel = self._sel(rows)
-        bad = ((self._warnings[sel][:, self._divergence].max(1) > 0)
-               | ~np.isfinite(np.add.reduce(self._qvel[sel], 1)))  # NaN/inf anywhere shows in the sum
+        bad = Simulation.diverged(self._warnings[sel], self._qvel[sel])
         if bad.any():  # MuJoCo flagged a bad state (and reset the data itself)
             self.unstable[rows[bad]] = True
             rows = rows[~bad]
@@ -227,7 +225,11 @@ class QuadInsertBatch:
         if self.noisy_obs:
             w = np.stack([self.noises[i].wrench(w[k]) for k, i in enumerate(rows)])
         self.ewma[sel] += self.cfg.task.ewma_alpha * (w - self.ewma[sel])
-        self.success[sel] |= self.inserted(rows)
+        self.update_success(rows)
+
+    def update_success(self, rows: np.ndarray) -> None:
+        """Success is reached by an insertion and kept for the rest of the episode."""
+        self.success[self._sel(rows)] |= self.inserted(rows)
 
     def status(self, horizon: int, rows: np.ndarray) -> np.ndarray:
         """(k, 4) bool: terminated, truncated, success, unstable (the `Status` fields)."""
@@ -312,14 +314,6 @@ class QuadInsert:
     _holes = _field("holes")
     del _field
 
-    @property
-    def rng(self) -> np.random.Generator:
-        return self.noise.rng
-
-    @rng.setter
-    def rng(self, rng: np.random.Generator) -> None:
-        self.noise.rng = rng
-
     def reset(self, demo: OriginalDemo) -> np.ndarray:
         return self.batch.reset(self.i, demo)
 
@@ -344,13 +338,7 @@ class QuadInsert:
         return bool(self.batch.inserted(self._rows)[0])
 
     def _update_success(self) -> None:
-        """Success is reached by an insertion and kept for the rest of the episode."""
-        if self.inserted():
-            self.success = True
-
-    def key_points(self):
-        """(pin points (2, 3), hole points (2, 3)) in the world frame, true state."""
-        return self._pins.copy(), self._holes.copy()
+        self.batch.update_success(self._rows)
 
     def observe(self) -> np.ndarray:
         return self.batch.observe(self._rows)[0]

@@ -69,26 +69,22 @@ def test_finished_simulations_wait_while_the_others_step(demos):
     assert np.array_equal(env.batch.sims[0].get_state(), frozen)
 
 
-class _Hold(torch.nn.Module):
-    def forward(self, obs):
-        a = torch.zeros(*obs.shape[:-1], 18)
-        a[..., [0, 3, 9, 12]] = 1.0
-        a[..., [6, 15]] = 0.002 * torch.sin(obs[..., :1].sum(-1, keepdim=True) * 50).squeeze(-1)[..., None]
-        return a
-
-
 def test_evaluation_split_over_two_processes(demos):
     """workers=2: the simulations are stepped by two processes, the policy here; the same
-    seed gives the same evaluation, another seed other episodes; counters add up."""
-    from tensordict.nn import TensorDictModule
-
+    seed gives the same evaluation (env and policy sampling), another seed other episodes;
+    the workers' counters come back summed."""
     from algorithms.common.evaluation import scheduled_evaluation
+    from algorithms.common.policy import ActingPolicy
 
-    class Policy(TensorDictModule):
-        def reset(self, n, seed):
-            pass
+    gen = torch.Generator()
 
-    policy = Policy(_Hold(), in_keys=["observation"], out_keys=["action"])
+    def noisy_hold(obs):
+        a = 0.01 * torch.randn(len(obs), 18, generator=gen)
+        a[:, [0, 3, 9, 12]] += 1.0
+        return a
+
+    policy = ActingPolicy(noisy_hold, "cpu", reset=lambda n, seed: gen.manual_seed(seed))
+    no_rotation = ActingPolicy(lambda obs: torch.zeros(len(obs), 18), "cpu")
     env = make_env("high_noise", demos=demos, num_envs=4, horizon=25, workers=2, progress=False)
     try:
         assert env.n == 4 and env.observation_spec["observation"].shape[-1] == 36
@@ -96,7 +92,9 @@ def test_evaluation_split_over_two_processes(demos):
         other = scheduled_evaluation(env, policy, 1, 0, keep_samples=False)
         assert a["returns"] == b["returns"] and a["env_steps"] == 4 * 25
         assert a["returns"] != other["returns"]
-        assert set(env.counters()) == {"invalid_rotations", "singular_steps"}
+        # an all-zero 6-D rotation is invalid: 2 arms x 4 simulations x 25 steps, over 2 workers
+        zero = scheduled_evaluation(env, no_rotation, 0, 0, keep_samples=False)
+        assert zero["invalid_rotations"] == 2 * 4 * 25
     finally:
         env.close()
     with pytest.raises(ValueError, match="multiple of the workers"):
