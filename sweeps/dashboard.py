@@ -9,6 +9,7 @@ A port in use is replaced by a free one, and the printed URL says which.
 """
 from __future__ import annotations
 
+import shutil
 import signal
 import socket
 import subprocess
@@ -63,6 +64,9 @@ class Dashboard:
         self.cfg, self.procs, self.urls = cfg, [], []
 
     def serve(self, name: str, args: list[str], wanted: int) -> str:
+        if shutil.which(args[0]) is None:
+            raise DashboardError(f"{name} needs `{args[0]}`, which is not installed: run "
+                                 f"`make install` (pyproject.toml pins it)")
         port = free_port(self.cfg.host, wanted)
         if wanted and port != wanted:
             print(f"port {wanted} is in use: {name} uses {port}", flush=True)

@@ -99,3 +99,14 @@ def test_runs_record_scalars_and_their_hparams(logged):
             "eval/env_steps", "eval/wall_s", "hparam/best_return", "hparam/best_success"} <= tags
     plugin = acc.PluginTagToContent("hparams")  # the HParams table's record of this run
     assert plugin, "no HParams record"
+
+
+def test_missing_server_program_is_a_clear_error(tmp_path):
+    from omegaconf import OmegaConf
+
+    from sweeps.dashboard import Dashboard, DashboardError
+
+    board = Dashboard(OmegaConf.create({"host": "127.0.0.1", "start_timeout_s": 5}))
+    with pytest.raises(DashboardError, match="not installed: run `make install`"):
+        board.serve("Optuna study x", [str(tmp_path / "optuna-dashboard"), "sqlite:///x.db"], 0)
+    assert board.procs == []  # nothing was started
