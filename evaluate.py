@@ -30,6 +30,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
+from bimanual import provenance  # noqa: E402
 from train import (EVAL_STARTS, ConfigError, describe, load_expert_data, resolve_device,  # noqa: E402
                    start_demos)
 
@@ -55,8 +56,12 @@ def load_run(run_dir: Path, ckpt: str):
         if state.get("algorithm") != run_cfg.algo.name:
             raise ConfigError(f"{ckpt_path} holds a {state.get('algorithm')!r} policy but "
                               f"{cfg_path} trains {run_cfg.algo.name!r}")
-        return run_cfg, ckpt_path, state["acting"], state["evaluation"]
-    return run_cfg, ckpt_path, state["algo"], state["evaluations"][-1]
+        stored = state["evaluation"]
+    else:
+        stored = state["evaluations"][-1]
+    # with the code that made it (None for checkpoints from before code was recorded)
+    stored = {**stored, "code": state.get("code")}
+    return run_cfg, ckpt_path, state["acting" if ckpt == "best" else "algo"], stored
 
 
 def restore_policy(run_dir: Path, ckpt: str = "best", device: str = "cpu"):
@@ -121,11 +126,16 @@ def evaluate(cfg: DictConfig) -> dict:
               "trained_env": train_env_cfg.name, "env": eval_env_cfg.name, "eval_starts": starts,
               "rollouts": rollouts, "workers": workers, "seed": seed, "device": str(device),
               "evaluation": describe(ev, per_rollout=True),
-              "stored_evaluation": {k_: stored.get(k_) for k_ in ("step", "return_mean", "success_rate")},
+              "stored_evaluation": {k_: stored.get(k_) for k_ in ("step", "return_mean", "success_rate",
+                                                                   "code")},
               "same_settings_as_stored": same}
+    result["code"] = provenance.code_version()
     if same:
         result["reproduces_stored"] = (ev["returns"] == stored.get("returns")
                                        and ev["lengths"] == stored.get("lengths"))
+        if not result["reproduces_stored"]:
+            result["why_not"] = provenance.differences(stored.get("code"), result["code"]) or [
+                "same clean commit and libraries: this is a reproducibility bug, please report it"]
     name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts}_r{rollouts}_s{seed}"
     out = run_dir / "eval" / f"{name}.json"
     out.parent.mkdir(exist_ok=True)
@@ -134,7 +144,8 @@ def evaluate(cfg: DictConfig) -> dict:
     os.replace(tmp, out)
     print(f"{out}: return {ev['return_mean']:.2f} +- {ev['return_se']:.2f}, success "
           f"{100 * ev['success_rate']:.0f}%" + (f", reproduces the stored evaluation: "
-                                                 f"{result['reproduces_stored']}" if same else ""))
+                                                 f"{result['reproduces_stored']}" if same else "")
+          + "".join(f"\n  (why not: {w})" for w in result.get("why_not", [])))
     return result
 
 

@@ -43,7 +43,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import evaluation_steps, scheduled_evaluation  # noqa: E402
 from algorithms.common.progress import RunProgress  # noqa: E402
-from bimanual import seeding  # noqa: E402
+from bimanual import provenance, seeding  # noqa: E402
 from bimanual.seeding import Purpose  # noqa: E402
 from sweeps import sensitivity  # noqa: E402
 
@@ -306,12 +306,15 @@ def run(cfg: DictConfig) -> float:
     policy = algo.policy()
     schedule = evaluation_steps(algo.total_steps, int(cfg.eval.num_evals))
     state = checkpoint.load(ckpt_path)
-    evaluations, train_wall = [], 0.0
+    evaluations, train_wall, code = [], 0.0, []
     if state is not None:
         algo.load_state_dict(state["algo"])
         checkpoint.set_rng_state(state["rng"])
         evaluations, train_wall = state["evaluations"], state["train_wall_s"]
+        code = state.get("code", [])  # runs checkpointed before code was recorded: []
         log.info("resuming %s at step %d (%d evaluations done)", run_dir, algo.step, len(evaluations))
+    if (version := provenance.code_version()) not in code:  # one record per code that trained it
+        code.append(version)
     bar = RunProgress(algo.total_steps, len(schedule), getattr(algo, "unit", "steps"),
                       step=algo.step, train_wall_s=train_wall,
                       eval_walls=[e["wall_s"] for e in evaluations],
@@ -338,7 +341,7 @@ def run(cfg: DictConfig) -> float:
             best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
             if ev["return_mean"] > best_so_far:  # the policy behind the number tables report
                 checkpoint.save({"algorithm": cfg.algo.name, "acting": algo.acting_state_dict(),
-                                 "evaluation": ev}, run_dir / "best.pt")
+                                 "evaluation": ev, "code": list(code)}, run_dir / "best.pt")
                 if samples is not None:
                     tmp = run_dir / f".best_rollouts.tmp-{os.getpid()}.npz"
                     np.savez(tmp, step=target, **samples)
@@ -351,7 +354,8 @@ def run(cfg: DictConfig) -> float:
                      k + 1, len(schedule), target, ev["return_mean"], ev["return_se"],
                      100 * ev["success_rate"], ev["unstable_episodes"])
             checkpoint.save({"algo": algo.state_dict(), "rng": checkpoint.rng_state(),
-                             "evaluations": evaluations, "train_wall_s": train_wall}, ckpt_path)
+                             "evaluations": evaluations, "train_wall_s": train_wall,
+                             "code": code}, ckpt_path)
     finally:
         bar.close()
         algo.close()
@@ -370,6 +374,7 @@ def run(cfg: DictConfig) -> float:
         "overrides": list(hydra_cfg.overrides.task),
         "study": cfg.get("study"), "trial": cfg.get("trial"),
         "sensitivity": perturbation,
+        "code": code,
     }
     tmp = run_dir / f".results.tmp-{os.getpid()}.json"
     tmp.write_text(json.dumps(results, indent=1))

@@ -26,6 +26,7 @@ import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
 from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
+from bimanual import provenance  # noqa: E402
 from bimanual.video import frame_strip, write_png, write_video  # noqa: E402
 from evaluate import restore_policy  # noqa: E402
 from train import ConfigError, start_demos  # noqa: E402
@@ -80,6 +81,13 @@ def record_run(cfg: DictConfig) -> list[dict]:
                         "frames": len(clip), "video": str(mp4), "strip": str(png)})
         print(f"{mp4}: {len(clip)} frames at {fps} fps, return {ret:.2f}, "
               f"{'success' if ok else 'no success'}")
+    stored_returns = stored.get("returns") or []
+    if horizon == int(run_cfg.eval.horizon) and n <= len(stored_returns) and \
+            [w["return"] for w in written] != stored_returns[:n]:
+        why = provenance.differences(stored.get("code"), provenance.code_version())
+        print(f"note: these rollouts differ from the stored evaluation's first {n} (returns "
+              f"{', '.join(f'{r:.2f}' for r in stored_returns[:n])}): "
+              + ("; ".join(why) or "same code: please report this as a bug"))
     return written
 
 

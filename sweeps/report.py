@@ -12,8 +12,10 @@ chart of the paper's five metrics, the Wasserstein distances to the expert, lear
 and training-loss curves (`sweeps.report_tables`, `sweeps.report_figures`); then one
 `index.html` and `report.md` that show them all and say how the numbers are made.
 
+Runs with policy videos (`video.py`) get their PNG strips shown and their mp4s linked.
+
 Output: `out/index.html`, `out/report.md`, `out/tables/*.{csv,md,tex}`,
-`out/figures/*.{png,svg}`. Everything is written into a temporary folder beside `out` and
+`out/figures/*.{png,svg}`, `out/videos/`. Everything is written into a temporary folder beside `out` and
 swapped in only when complete, so an existing report is never damaged; a folder without
 finished runs is an error (exit 2) that writes nothing.
 """
@@ -199,6 +201,8 @@ def settings_from(cfg: DictConfig) -> tables.Settings:
         raise RunsError(f"bootstrap.level={cfg.bootstrap.level} must lie in (0, 1), e.g. 0.95")
     if int(cfg.wasserstein.samples) < 1:
         raise RunsError(f"wasserstein.samples={cfg.wasserstein.samples} must be >= 1")
+    if int(cfg.videos.per_run) < 0:
+        raise RunsError(f"videos.per_run={cfg.videos.per_run} must be >= 0 (0 shows none)")
     bad = [f for f in cfg.figures.formats if str(f) not in ("png", "svg", "pdf")]
     if bad:
         raise RunsError(f"figures.formats has {bad}; valid: png, svg, pdf")
@@ -293,6 +297,41 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
                            f"budget={budget}.")
 
 
+ROLLOUT_FILE = re.compile(r"rollout(\d+)_return(-?[\d.]+)_(success|fail)_strip\.png")
+
+
+def policy_videos(page: Page, runs: list[Run], per_run: int) -> None:
+    """The PNG strips `video.py` wrote under each run's `videos/`, copied in beside their
+    mp4s (copied too, so the report can be moved or shared whole)."""
+    found = []
+    for r in sorted(runs, key=lambda r: (budget_sort_key(r.budget), r.algorithm, r.variant, r.env,
+                                         r.demos, r.seed)):
+        strips = sorted((p for p in (r.path / "videos").glob("*_strip.png")
+                         if ROLLOUT_FILE.fullmatch(p.name)),
+                        key=lambda p: int(ROLLOUT_FILE.fullmatch(p.name)[1]))[:per_run]
+        if strips:
+            found.append((r, strips))
+    if not found:
+        return
+    page.heading("Policy videos")
+    page.para(f"Evaluation rollouts recorded with `python video.py run=<run dir>` (or "
+              f"`eval.video=true`), at most {per_run} per run: four frames from first to last "
+              f"control step, and the whole rollout as mp4.")
+    for k, (r, strips) in enumerate(found):
+        dest = page.out / "videos" / f"{k:03d}-{safe(f'{r.algorithm}-{r.env}-demos{r.demos}-seed{r.seed}')}"
+        dest.mkdir(parents=True)
+        variant = f" [{r.variant}]" if r.variant else ""
+        for png in strips:
+            i, ret, outcome = ROLLOUT_FILE.fullmatch(png.name).groups()
+            files = [Path(shutil.copy2(png, dest / png.name))]
+            mp4 = png.with_name(png.name.removesuffix("_strip.png") + ".mp4")
+            if mp4.exists():
+                files.append(Path(shutil.copy2(mp4, dest / mp4.name)))
+            page.figure(files, f"{r.algorithm.upper()}{variant}, {r.env}, {r.demos} demos, seed "
+                               f"{r.seed}, budget={r.budget}: rollout {i}, return {ret}, {outcome} "
+                               f"({r.path})")
+
+
 def runs_listing(page: Page, scan: Scan) -> None:
     page.heading("Runs")
     page.para(scan.summary() + ".")
@@ -345,6 +384,7 @@ def build_report(cfg: DictConfig, out: Path) -> list[str]:
     echo = [scan.summary()]
     for budget in sorted({r.budget for r in scan.runs}, key=budget_sort_key):
         write_budget(page, [r for r in scan.runs if r.budget == budget], budget, s, formats, echo)
+    policy_videos(page, scan.runs, int(cfg.videos.per_run))
     runs_listing(page, scan)
     (out / "report.md").write_text(page.markdown())
     (out / "index.html").write_text(page.html("bimanual report"))

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from bimanual.video import frame_strip, write_png, write_video
 from sweeps import metrics
 from sweeps.report_tables import Settings, noise_table, spider_table
 from sweeps.runs import chunk_rows, find_runs, variant_of
@@ -40,6 +41,12 @@ def runs(tmp_path_factory):
     results = [json.loads(p.read_text()) for p in sweep.rglob("results.json")]
     assert sorted(r["seed"] for r in results) == [0, 1]
     assert all(r["experiment"] == "[smoke,noise_table]" for r in results)
+    seed0 = next(p.parent for p in sweep.rglob("results.json")
+                 if json.loads(p.read_text())["seed"] == 0)
+    frames = [np.full((8, 12, 3), 40 * t, dtype=np.uint8) for t in range(6)]
+    for i, name in ((1, "rollout1_return-3.5_fail"), (0, "rollout0_return12.25_success")):
+        write_video(seed0 / "videos" / f"{name}.mp4", frames, fps=5)  # as video.py names them
+        write_png(seed0 / "videos" / f"{name}_strip.png", frame_strip(frames, 4))
     (sweep / "bc" / "failed_job").mkdir(parents=True)
     (sweep / "bc" / "failed_job" / "failed.json").write_text(json.dumps({"error": "algo.lr=-1"}))
     (sweep / "bc" / "running_job").mkdir()
@@ -97,11 +104,34 @@ def test_figures_exist_and_the_page_references_every_file(made):
         assert "<svg" in svg.read_text()[:2000], name
     page = (out / "index.html").read_text()
     md = (out / "report.md").read_text()
-    for f in sorted((out / "figures").iterdir()) + sorted((out / "tables").iterdir()):
+    files = [f for d in ("figures", "tables", "videos") for f in sorted((out / d).rglob("*"))
+             if f.is_file()]
+    for f in files:
         rel = f.relative_to(out).as_posix()
         assert f"'{rel}'" in page, rel
         assert f"({rel})" in md, rel
     assert "How the numbers are made" in page and "How the numbers are made" in md
+
+
+def test_policy_video_strips_are_shown_in_rollout_order_beside_their_mp4s(runs, made, tmp_path):
+    out, _ = made
+    (shown,) = (out / "videos").iterdir()
+    assert "bc-zero_noise-demos2-seed0" in shown.name
+    names = ["rollout0_return12.25_success", "rollout1_return-3.5_fail"]
+    assert sorted(p.name for p in shown.iterdir()) == sorted(
+        f"{n}{ext}" for n in names for ext in (".mp4", "_strip.png"))
+    source = next(runs.rglob(f"videos/{names[0]}_strip.png"))
+    assert (shown / source.name).read_bytes() == source.read_bytes()
+    page = (out / "index.html").read_text()
+    assert "Policy videos" in page and page.index(names[0]) < page.index(names[1])
+    assert "seed 0, budget=smoke: rollout 0, return 12.25, success" in page
+    one = tmp_path / "one-video"
+    r = report(f"runs={runs}", f"out={one}", "videos.per_run=1")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert sorted(p.name for p in next((one / "videos").iterdir()).iterdir()) == [
+        f"{names[0]}.mp4", f"{names[0]}_strip.png"]
+    r = report(f"runs={runs}", f"out={tmp_path / 'bad'}", "videos.per_run=-1")
+    assert r.returncode != 0 and "videos.per_run=-1 must be >= 0" in r.stderr
 
 
 def test_a_second_report_over_the_same_out_is_valid(runs, made):

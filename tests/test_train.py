@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from bimanual import provenance
 from helpers import ROOT, train
 
 
@@ -45,6 +46,7 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "best_rollouts.npz").exists()
     assert (run_dir / "best.pt").exists()
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
+    assert res["code"] == [provenance.code_version()]  # the code and libraries that made it
     return res
 
 
@@ -67,6 +69,51 @@ def test_smoke_run_of_each_algorithm_and_its_exact_reevaluation(algo, data, tmp_
     for key in ("returns", "lengths", "successes"):  # rollout for rollout
         assert out["evaluation"][key] == res["best"][key], key
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == sorted(before + ["eval"])
+
+
+def test_a_stored_evaluation_that_does_not_reproduce_says_why(data, tmp_path):
+    import torch
+
+    r = train(["algo=bc", f"hydra.run.dir={tmp_path}/run"], data)
+    assert r.returncode == 0, r.stdout + r.stderr
+    best = tmp_path / "run" / "best.pt"
+    state = torch.load(best, weights_only=False)
+    assert state["code"] == [provenance.code_version()]
+    state["evaluation"]["returns"][0] += 1.0  # a stored number this code does not make
+    torch.save(state, best)
+    e = evaluate([f"run={tmp_path}/run", "name=same_code"])
+    assert e.returncode == 0, e.stdout + e.stderr
+    out = json.loads((tmp_path / "run" / "eval" / "same_code.json").read_text())
+    assert out["reproduces_stored"] is False
+    if provenance.code_version()["dirty"]:  # edited, uncommitted files: the same edits? unknown
+        assert out["why_not"] == ["uncommitted edits when it was made", "uncommitted edits here"]
+    else:  # a clean checkout (CI): the same code cannot explain it
+        assert "reproducibility bug" in out["why_not"][0]
+    state["code"] = [{**state["code"][0], "commit": "0" * 40,
+                      "packages": {**state["code"][0]["packages"], "mujoco": "3.0.0"}}]
+    torch.save(state, best)
+    e = evaluate([f"run={tmp_path}/run", "name=other_code"])
+    assert e.returncode == 0 and "why not: commit 000000000000 made it" in e.stdout + e.stderr
+    out = json.loads((tmp_path / "run" / "eval" / "other_code.json").read_text())
+    assert any("mujoco 3.0.0 made it" in w for w in out["why_not"])
+    del state["code"]  # a checkpoint from before code was recorded
+    torch.save(state, best)
+    e = evaluate([f"run={tmp_path}/run", "name=no_record"])
+    assert "records no code version" in e.stdout + e.stderr
+
+
+def test_code_differences_name_what_changed():
+    now = {"commit": "b" * 40, "dirty": False, "packages": {"torch": "2.14.1", "mujoco": "4.0.1"}}
+    assert provenance.differences([now], now) == []
+    assert provenance.differences(None, now) == provenance.differences([], now) != []
+    old = {"commit": "a" * 40, "dirty": True, "packages": {"torch": "2.14.1"}}
+    assert provenance.differences([old, now], now) == [
+        "commit aaaaaaaaaaaa made it, this checkout is bbbbbbbbbbbb",
+        "uncommitted edits when it was made", "mujoco None made it, this is 4.0.1"]
+    assert provenance.differences([now], {**now, "dirty": True}) == ["uncommitted edits here"]
+    version = provenance.code_version()
+    assert set(version) == {"commit", "dirty", "packages"}
+    assert set(version["packages"]) == set(provenance.PACKAGES)
 
 
 def test_finished_run_is_never_overwritten(data, tmp_path):

@@ -21,6 +21,9 @@ wasserstein:
 figures:
   formats: [png, svg]
 
+videos:
+  per_run: 3          # PNG strips (and their mp4s) of each run's videos/ shown; 0: none
+
 hydra:
   output_subdir: null
   run:

@@ -1,0 +1,59 @@
+"""Which code and libraries made a result. A stored evaluation that a later checkout no longer
+reproduces rollout for rollout is then explained by the record (another commit, uncommitted
+edits, another MuJoCo or torch: contact dynamics amplify any change of floating-point order),
+not by guesswork; and one that the same code fails to reproduce is a bug to report."""
+from __future__ import annotations
+
+import importlib.metadata
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# the libraries whose numerics decide a rollout
+PACKAGES = ("torch", "torchrl", "tensordict", "mujoco", "dm-control", "numpy")
+
+
+def _git(*args: str) -> str | None:
+    try:
+        # no optional locks: concurrent runs of a multirun must not contend for git's index
+        out = subprocess.run(["git", "--no-optional-locks", "-C", str(ROOT), *args],
+                             capture_output=True, text=True,
+                             timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+def code_version() -> dict:
+    """{commit, dirty, packages}: commit and dirty are None outside a git checkout; dirty
+    means tracked files differ from the commit (ignored outputs and data never count)."""
+    commit = _git("rev-parse", "HEAD")
+    status = _git("status", "--porcelain", "--untracked-files=no") if commit else None
+    packages = {}
+    for name in PACKAGES:
+        try:
+            packages[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            packages[name] = None
+    return {"commit": commit, "dirty": None if status is None else bool(status),
+            "packages": packages}
+
+
+def differences(recorded: list[dict] | None, current: dict) -> list[str]:
+    """How the code that made a result (one record per training session: a resumed run may
+    have several) differs from `current`; [] when they are the same, clean commit."""
+    if not recorded:
+        return ["the run records no code version (it was made before runs recorded one)"]
+    found = []
+    for rec in recorded:
+        if rec.get("commit") != current["commit"]:
+            found.append(f"commit {str(rec.get('commit'))[:12]} made it, this checkout is "
+                         f"{str(current['commit'])[:12]}")
+        if rec.get("dirty"):
+            found.append("uncommitted edits when it was made")
+        if current["dirty"]:
+            found.append("uncommitted edits here")
+        for name, version in current["packages"].items():
+            if rec.get("packages", {}).get(name) != version:
+                found.append(f"{name} {rec.get('packages', {}).get(name)} made it, this is {version}")
+    return list(dict.fromkeys(found))
