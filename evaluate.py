@@ -134,8 +134,7 @@ def evaluate(cfg: DictConfig) -> dict:
         result["reproduces_stored"] = (ev["returns"] == stored.get("returns")
                                        and ev["lengths"] == stored.get("lengths"))
         if not result["reproduces_stored"]:
-            result["why_not"] = provenance.differences(stored.get("code"), result["code"]) or [
-                "same clean commit and libraries: this is a reproducibility bug, please report it"]
+            result["why_not"] = provenance.why_not_reproduced(stored.get("code"), result["code"])
     name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts}_r{rollouts}_s{seed}"
     out = run_dir / "eval" / f"{name}.json"
     out.parent.mkdir(exist_ok=True)

@@ -84,10 +84,9 @@ def record_run(cfg: DictConfig) -> list[dict]:
     stored_returns = stored.get("returns") or []
     if horizon == int(run_cfg.eval.horizon) and n <= len(stored_returns) and \
             [w["return"] for w in written] != stored_returns[:n]:
-        why = provenance.differences(stored.get("code"), provenance.code_version())
         print(f"note: these rollouts differ from the stored evaluation's first {n} (returns "
               f"{', '.join(f'{r:.2f}' for r in stored_returns[:n])}): "
-              + ("; ".join(why) or "same code: please report this as a bug"))
+              + "; ".join(provenance.why_not_reproduced(stored.get("code"))))
     return written
 
 

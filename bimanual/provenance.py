@@ -57,3 +57,9 @@ def differences(recorded: list[dict] | None, current: dict) -> list[str]:
             if rec.get("packages", {}).get(name) != version:
                 found.append(f"{name} {rec.get('packages', {}).get(name)} made it, this is {version}")
     return list(dict.fromkeys(found))
+
+
+def why_not_reproduced(recorded: list[dict] | None, current: dict | None = None) -> list[str]:
+    """The reasons a stored result is not made again by `current` (default: this checkout)."""
+    return differences(recorded, current or code_version()) or [
+        "same clean commit and libraries: this is a reproducibility bug, please report it"]

@@ -111,6 +111,8 @@ def test_code_differences_name_what_changed():
         "commit aaaaaaaaaaaa made it, this checkout is bbbbbbbbbbbb",
         "uncommitted edits when it was made", "mujoco None made it, this is 4.0.1"]
     assert provenance.differences([now], {**now, "dirty": True}) == ["uncommitted edits here"]
+    assert "reproducibility bug" in provenance.why_not_reproduced([now], now)[0]
+    assert provenance.why_not_reproduced([old], now)[0].startswith("commit aaaaaaaaaaaa")
     version = provenance.code_version()
     assert set(version) == {"commit", "dirty", "packages"}
     assert set(version["packages"]) == set(provenance.PACKAGES)
