@@ -31,8 +31,8 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
 from bimanual import provenance  # noqa: E402
-from train import (EVAL_STARTS, ConfigError, describe, load_expert_data, resolve_device,  # noqa: E402
-                   start_demos)
+from train import (EVAL_STARTS, ConfigError, check_eval_workers, describe, load_expert_data,  # noqa: E402
+                   resolve_device, start_demos)
 
 CKPTS = {"best": "best.pt", "last": "checkpoint.pt"}
 
@@ -107,8 +107,7 @@ def evaluate(cfg: DictConfig) -> dict:
     rollouts = int(cfg.rollouts or run_cfg.eval.rollouts)
     run_workers = int(run_cfg.eval.get("workers", 1))  # runs from before eval.workers: 1
     workers = int(cfg.eval.workers or run_workers)
-    if workers < 1 or rollouts % workers:
-        raise ConfigError(f"eval.workers={workers} must be >= 1 and divide rollouts={rollouts}")
+    check_eval_workers(rollouts, workers)
     env = make_env(eval_env_cfg, num_envs=rollouts, horizon=int(run_cfg.eval.horizon), demos=demos,
                    progress=False, workers=workers)
     device = algo.device

@@ -78,6 +78,15 @@ DEVICES = "auto | cpu | cuda | cuda:N"
 PRECISIONS = ("32", "bf16")
 
 
+def check_eval_workers(rollouts: int, workers: int) -> None:
+    """Each evaluation process steps the same share of the rollouts."""
+    if workers < 1:
+        raise ConfigError(f"eval.workers={workers} must be >= 1")
+    if rollouts % workers:
+        raise ConfigError(f"eval.rollouts={rollouts} must be a multiple of eval.workers={workers} "
+                          f"(each process steps the same share)")
+
+
 def check_config(cfg: DictConfig) -> base.AlgoConfig:
     """Impossible settings fail here, naming the key and the fix: the algorithm's own keys
     through its typed config, the shared ones below. Returns the typed algorithm config."""
@@ -86,12 +95,10 @@ def check_config(cfg: DictConfig) -> base.AlgoConfig:
         raise ConfigError(f"demos={cfg.demos} must be >= 1")
     if cfg.seed < 0:
         raise ConfigError(f"seed={cfg.seed} must be >= 0")
-    for key in ("num_evals", "rollouts", "horizon", "workers"):
+    for key in ("num_evals", "rollouts", "horizon"):
         if cfg.eval[key] < 1:
             raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
-    if cfg.eval.rollouts % cfg.eval.workers:
-        raise ConfigError(f"eval.rollouts={cfg.eval.rollouts} must be a multiple of "
-                          f"eval.workers={cfg.eval.workers} (each process steps the same share)")
+    check_eval_workers(int(cfg.eval.rollouts), int(cfg.eval.workers))
     if cfg.eval.starts not in EVAL_STARTS:
         raise ConfigError(f"eval.starts={cfg.eval.starts!r} is not a valid choice; valid: "
                           f"{', '.join(EVAL_STARTS)} (train: the training demos' starts, as the "

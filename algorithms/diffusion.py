@@ -233,6 +233,7 @@ class DiffusionConfig(ChunkedConfig):
 class DiffusionPolicy(ChunkedImitator):
     name = "diffusion"
     Config = DiffusionConfig
+    film_rows = 512  # FiLM rows computed per batched product at acting time (bounds their memory)
 
     def __init__(self, cfg: DiffusionConfig, ctx):
         super().__init__(cfg, ctx)
@@ -289,7 +290,6 @@ class DiffusionPolicy(ChunkedImitator):
                 x = self._step(step, eps, x)
         return x
 
-    film_rows = 512  # FiLM rows computed per batched product (bounds the table's memory)
 
     def predict_reference(self, obs_w):
         """The straightforward loop (diffusers' scheduler step, `forward` per step): what the
@@ -332,7 +332,7 @@ class DiffusionPolicy(ChunkedImitator):
                 prev = t - sch.config.num_train_timesteps // sch.num_inference_steps
                 ab_prev = sch.alphas_cumprod[prev] if prev >= 0 else sch.final_alpha_cumprod
                 beta_t = 1 - ab_t
-                out.append((t, beta_t ** 0.5, ab_t ** 0.5, ab_prev ** 0.5, (1 - ab_prev - 0.0) ** 0.5,
+                out.append((t, beta_t ** 0.5, ab_t ** 0.5, ab_prev ** 0.5, (1 - ab_prev) ** 0.5,
                             None, "ddim"))
         self._schedule_key, self._schedule_cache = key, out
         return out

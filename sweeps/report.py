@@ -306,9 +306,9 @@ def policy_videos(page: Page, runs: list[Run], per_run: int) -> None:
     found = []
     for r in sorted(runs, key=lambda r: (budget_sort_key(r.budget), r.algorithm, r.variant, r.env,
                                          r.demos, r.seed)):
-        strips = sorted((p for p in (r.path / "videos").glob("*_strip.png")
-                         if ROLLOUT_FILE.fullmatch(p.name)),
-                        key=lambda p: int(ROLLOUT_FILE.fullmatch(p.name)[1]))[:per_run]
+        named = [(m, p) for p in (r.path / "videos").glob("*_strip.png")
+                 if (m := ROLLOUT_FILE.fullmatch(p.name))]
+        strips = sorted(named, key=lambda mp: int(mp[0][1]))[:per_run]  # in rollout order
         if strips:
             found.append((r, strips))
     if not found:
@@ -321,8 +321,8 @@ def policy_videos(page: Page, runs: list[Run], per_run: int) -> None:
         dest = page.out / "videos" / f"{k:03d}-{safe(f'{r.algorithm}-{r.env}-demos{r.demos}-seed{r.seed}')}"
         dest.mkdir(parents=True)
         variant = f" [{r.variant}]" if r.variant else ""
-        for png in strips:
-            i, ret, outcome = ROLLOUT_FILE.fullmatch(png.name).groups()
+        for match, png in strips:
+            i, ret, outcome = match.groups()
             files = [Path(shutil.copy2(png, dest / png.name))]
             mp4 = png.with_name(png.name.removesuffix("_strip.png") + ".mp4")
             if mp4.exists():
