@@ -8,9 +8,10 @@
 The algorithm's acting policy is rebuilt from the run's own `config.yaml` and the checkpoint
 (`best.pt`: the policy of the best evaluation, the number every table reports;
 `checkpoint.pt`: the last one) and evaluated with `train.py`'s batched protocol. Evaluation k
-of seed S always draws from the streams (S, EVALUATION, k) and (S, POLICY_SAMPLING, k), so with
-the run's seed, starts, level and rollout count the stored evaluation is reproduced rollout for
-rollout; more rollouts keep the first ones and add others. The result goes to
+of seed S draws rollout i from the streams (S, EVALUATION, k, i) and (S, POLICY_SAMPLING, k, i),
+so with the run's seed, starts and level the stored evaluation is reproduced rollout for
+rollout, whatever the number of rollouts or processes: `rollouts=N` keeps the first
+min(N, stored) and adds others. The result goes to
 `<run>/eval/<name>.json`; nothing else in the run directory is written.
 """
 from __future__ import annotations
@@ -80,7 +81,8 @@ def restore_policy(run_dir: Path, ckpt: str = "best", device: str = "cpu"):
     ctx = base.Context(dataset=dataset, obs_dim=data["observation"].shape[-1],
                        act_dim=data["action"].shape[-1], seed=int(run_cfg.seed), device=dev,
                        precision=str(run_cfg.get("precision", "32")),
-                       train_horizon=int(run_cfg.eval.train_horizon))
+                       train_horizon=int(run_cfg.eval.train_horizon),
+                       policy_block=int(run_cfg.eval.get("policy_block", 10)))
     algo = base.build(base.typed_config(run_cfg.algo), ctx)
     try:
         algo.load_acting_state_dict(acting)
@@ -118,9 +120,11 @@ def evaluate(cfg: DictConfig) -> dict:
     finally:
         env.close()
     ev.update(step=algo.step, eval_index=k)
+    # rollout i draws from its own streams: any rollout count or split keeps the stored ones
+    stored_returns, stored_lengths = stored.get("returns") or [], stored.get("lengths") or []
+    kept = min(rollouts, len(stored_returns))
     same = (seed == int(run_cfg.seed) and starts == str(run_cfg.eval.starts)
-            and eval_env_cfg.name == train_env_cfg.name and rollouts == int(run_cfg.eval.rollouts)
-            and workers == run_workers)
+            and eval_env_cfg.name == train_env_cfg.name and kept > 0)
     result = {"run": str(run_dir), "ckpt": str(cfg.ckpt), "algorithm": algo.name,
               "trained_env": train_env_cfg.name, "env": eval_env_cfg.name, "eval_starts": starts,
               "rollouts": rollouts, "workers": workers, "seed": seed, "device": str(device),
@@ -130,8 +134,9 @@ def evaluate(cfg: DictConfig) -> dict:
               "same_settings_as_stored": same}
     result["code"] = provenance.code_version()
     if same:
-        result["reproduces_stored"] = (ev["returns"] == stored.get("returns")
-                                       and ev["lengths"] == stored.get("lengths"))
+        result["compared_rollouts"] = kept
+        result["reproduces_stored"] = (ev["returns"][:kept] == stored_returns[:kept]
+                                       and ev["lengths"][:kept] == stored_lengths[:kept])
         if not result["reproduces_stored"]:
             result["why_not"] = provenance.why_not_reproduced(stored.get("code"), result["code"])
     name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts}_r{rollouts}_s{seed}"
@@ -141,8 +146,9 @@ def evaluate(cfg: DictConfig) -> dict:
     tmp.write_text(json.dumps(result, indent=1))
     os.replace(tmp, out)
     print(f"{out}: return {ev['return_mean']:.2f} +- {ev['return_se']:.2f}, success "
-          f"{100 * ev['success_rate']:.0f}%" + (f", reproduces the stored evaluation: "
-                                                 f"{result['reproduces_stored']}" if same else "")
+          f"{100 * ev['success_rate']:.0f}%" + (
+              f", reproduces the stored evaluation's first {kept} rollouts: "
+              f"{result['reproduces_stored']}" if same else "")
           + "".join(f"\n  (why not: {w})" for w in result.get("why_not", [])))
     return result
 

@@ -99,6 +99,9 @@ def check_config(cfg: DictConfig) -> base.AlgoConfig:
         if cfg.eval[key] < 1:
             raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
     check_eval_workers(int(cfg.eval.rollouts), int(cfg.eval.workers))
+    if int(cfg.eval.policy_block) < 1:
+        raise ConfigError(f"eval.policy_block={cfg.eval.policy_block} must be >= 1 (rollouts per "
+                          f"network call while acting; 10 by default)")
     if cfg.eval.starts not in EVAL_STARTS:
         raise ConfigError(f"eval.starts={cfg.eval.starts!r} is not a valid choice; valid: "
                           f"{', '.join(EVAL_STARTS)} (train: the training demos' starts, as the "
@@ -307,7 +310,7 @@ def run(cfg: DictConfig) -> float:
                        act_dim=eval_env.action_spec.shape[-1], seed=seed, log=logger,
                        progress=lambda step: bar.train(step), env_factory=env_factory,
                        train_horizon=int(cfg.eval.train_horizon), device=device,
-                       precision=str(cfg.precision))
+                       precision=str(cfg.precision), policy_block=int(cfg.eval.policy_block))
     torch.manual_seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT))  # network initialisation
     algo = base.build(algo_cfg, ctx)
     policy = algo.policy()

@@ -82,10 +82,11 @@ def record_run(cfg: DictConfig) -> list[dict]:
         print(f"{mp4}: {len(clip)} frames at {fps} fps, return {ret:.2f}, "
               f"{'success' if ok else 'no success'}")
     stored_returns = stored.get("returns") or []
-    if horizon == int(run_cfg.eval.horizon) and n <= len(stored_returns) and \
-            [w["return"] for w in written] != stored_returns[:n]:
-        print(f"note: these rollouts differ from the stored evaluation's first {n} (returns "
-              f"{', '.join(f'{r:.2f}' for r in stored_returns[:n])}): "
+    kept = min(n, len(stored_returns))  # rollout i is the scored rollout i, whatever n
+    if horizon == int(run_cfg.eval.horizon) and kept and \
+            [w["return"] for w in written[:kept]] != stored_returns[:kept]:
+        print(f"note: these rollouts differ from the stored evaluation's first {kept} (returns "
+              f"{', '.join(f'{r:.2f}' for r in stored_returns[:kept])}): "
               + "; ".join(provenance.why_not_reproduced(stored.get("code"))))
     return written
 

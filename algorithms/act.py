@@ -130,7 +130,7 @@ class ACT(ChunkedImitator):
         kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
         return l1 + self.cfg.kl_weight * kl
 
-    def predict(self, obs_w):
+    def predict(self, obs_w, noise=None):  # z = 0 at inference: nothing is drawn
         obs_flat = obs_w.flatten(1)
         z = torch.zeros(obs_flat.shape[0], self.model.latent, device=obs_flat.device)
         return self.model.decode(obs_flat, z)

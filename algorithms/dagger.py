@@ -26,6 +26,7 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from algorithms.common.base import AlgoConfigError, register
 from algorithms.common.data import aggregate_buffer, buffer_state, load_buffer_state
 from algorithms.common.gaussian import GaussianImitator, GaussianImitatorConfig
+from bimanual import seeding
 from bimanual.seeding import Purpose
 
 
@@ -157,7 +158,9 @@ class DAgger(GaussianImitator):
         self._mixture.beta.fill_(self.beta(round_index))
         if cfg.workers == 1:
             self._env.reseed(self.ctx.seed_stream(Purpose.COLLECTION, round_index))
-            self._acting.reset(cfg.rollouts_per_round, self.ctx.torch_seed(Purpose.COLLECTION, round_index, 1))
+            n = cfg.rollouts_per_round  # rollout i samples from (COLLECTION, (round, 1), i)
+            self._acting.reset(n, seeding.rollout_seeds(self.ctx.seed, Purpose.COLLECTION,
+                                                        (round_index, 1), n))
         else:
             novice = self._mixture.policy
             if novice.net is not self.net:  # refresh the CPU copy from the trained modules

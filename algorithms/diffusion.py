@@ -270,37 +270,50 @@ class DiffusionPolicy(ChunkedImitator):
         """Copy the EMA weights into the separate evaluation network (training weights untouched)."""
         self.ema.copy_to(self.ema_model.parameters())
 
-    def reset_episodes(self, n: int, seed: int = 0) -> None:
-        super().reset_episodes(n, seed)
+    def reset_episodes(self, n: int, streams) -> None:
+        super().reset_episodes(n, streams)
         self.sync_ema()  # once per set of episodes: every chunk of it uses the current EMA
 
-    def predict(self, obs_w):
+    def acting_noise(self, n: int) -> torch.Tensor:
+        """(n, 1 + noisy steps, P, act): each rollout's start sample, then one draw per noisy
+        step, in the order diffusers' scheduler draws them, from its own stream, in one pass
+        before the loop (and one copy to the device)."""
+        noisy = sum(step[5] is not None for step in self._schedule())
+        self.streams.check(n)
+        return self.streams.normal_sequence(1 + noisy, self.cfg.pred_horizon, self.ctx.act_dim)
+
+    def predict(self, obs_w, noise=None):
         """The denoising loop on the fast path: precomputed scheduler constants, FiLM
         projections of up to `film_rows` (step, rollout) rows at once, channels-last U-Net."""
         cond = obs_w.flatten(1)
         b = cond.shape[0]
-        x = self.randn((b, self.cfg.pred_horizon, self.ctx.act_dim), self.sample_gen)
         steps = self._schedule()
+        z = self.acting_noise(b) if noise is None else noise
+        x, drawn = z[:, 0], 1
         chunk = max(1, self.film_rows // b)
         for i0 in range(0, len(steps), chunk):
             part = steps[i0:i0 + chunk]
-            films = self.ema_model.films(torch.tensor([s[0] for s in part], device=self.device), cond)
+            films = self.ema_model.films(self._timesteps[i0:i0 + chunk], cond)
             for j, step in enumerate(part):
                 eps = self.ema_model.forward_cl(x, [f[j] for f in films])
-                x = self._step(step, eps, x)
+                noise = None
+                if step[5] is not None:
+                    noise, drawn = z[:, drawn], drawn + 1
+                x = self._step(step, eps, x, noise)
         return x
-
 
     def predict_reference(self, obs_w):
         """The straightforward loop (diffusers' scheduler step, `forward` per step): what the
-        fast path must reproduce (tests/test_inference.py)."""
+        fast path must reproduce (tests/test_inference.py). diffusers draws each rollout's
+        step noise from that rollout's generator when given one generator per row."""
         cond = obs_w.flatten(1)
-        x = self.randn((cond.shape[0], self.cfg.pred_horizon, self.ctx.act_dim), self.sample_gen)
+        self.streams.check(cond.shape[0])
+        x = self.streams.normal(self.cfg.pred_horizon, self.ctx.act_dim)
         steps = self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
         self.infer_sched.set_timesteps(steps)
         for t in self.infer_sched.timesteps:
             eps = self.ema_model(x, t.to(self.device).expand(cond.shape[0]), cond)
-            x = self.infer_sched.step(eps, t, x, generator=self.sample_gen).prev_sample
+            x = self.infer_sched.step(eps, t, x, generator=self.streams.gens).prev_sample
         return x
 
     def _schedule(self) -> list[tuple]:
@@ -335,18 +348,20 @@ class DiffusionPolicy(ChunkedImitator):
                 out.append((t, beta_t ** 0.5, ab_t ** 0.5, ab_prev ** 0.5, (1 - ab_prev) ** 0.5,
                             None, "ddim"))
         self._schedule_key, self._schedule_cache = key, out
+        self._timesteps = torch.tensor([step[0] for step in out], device=self.device)
         return out
 
-    def _step(self, step: tuple, eps: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    def _step(self, step: tuple, eps: torch.Tensor, x: torch.Tensor,
+              noise: torch.Tensor | None) -> torch.Tensor:
         """One scheduler step (epsilon prediction, x0 clipped to [-1, 1]) with `_schedule`'s
-        constants; the noise is drawn as diffusers draws it (same generator, same shape)."""
+        constants; `noise` is the step's standard-normal draw (DDPM steps with t > 0)."""
         t, s_beta, s_alpha, c_x0, c_x, std, kind = step
         x0 = ((x - s_beta * eps) / s_alpha).clamp(-1.0, 1.0)
         if kind == "ddim":  # prev = sqrt(abar_prev) x0 + sqrt(1 - abar_prev) eps
             return c_x0 * x0 + c_x * eps
         prev = c_x0 * x0 + c_x * x
         if std is not None:
-            prev = prev + std * self.randn(eps.shape, self.sample_gen).to(eps.dtype)
+            prev = prev + std * noise.to(eps.dtype)
         return prev
 
     def acting_state_dict(self) -> dict:  # the EMA weights are what acts

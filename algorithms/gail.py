@@ -44,9 +44,9 @@ from algorithms.common.base import AlgoConfigError, Algorithm, AlgoConfig, regis
 from algorithms.common.data import buffer_state, load_buffer_state, transition_buffer
 from algorithms.common.networks import ACTIVATIONS, GaussianPolicy, mlp
 from algorithms.common.normalizers import RunningNorm
-from algorithms.common.policy import ActingPolicy
+from algorithms.common.policy import ActingPolicy, in_blocks
 from algorithms.common.trpo import TRPO, TrustRegionRegressor
-from bimanual.seeding import Purpose
+from bimanual.seeding import Purpose, RolloutStreams
 
 
 @dataclass
@@ -220,7 +220,6 @@ class GAIL(Algorithm):
                                   cfg.disc_activation).to(dev)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
         self.gen = ctx.torch_generator(Purpose.MINIBATCH)
-        self.sample_gen = ctx.torch_generator(Purpose.POLICY_SAMPLING)
         self.expert = transition_buffer(data, ["observation", "action"], self.gen, replacement=True)
         self.trpo = TRPO(list(self.actor.net.parameters()), self.actor.dist, max_kl=cfg.max_kl,
                          damping=cfg.damping, cg_iters=cfg.cg_iters, fvp_fraction=cfg.fvp_fraction,
@@ -330,16 +329,17 @@ class GAIL(Algorithm):
             self.ctx.progress(self.step)
 
     # ---------------------------------------------------------------------- acting
-    def _act(self, obs: torch.Tensor) -> torch.Tensor:
+    def _act(self, obs: torch.Tensor, streams: RolloutStreams) -> torch.Tensor:
+        """The mean, or a sample with each rollout's own noise."""
+        mean = in_blocks(self.actor.mean, self.ctx.policy_block, obs)
         if self.cfg.deterministic_eval:
-            return self.actor.mean(obs)
-        mean = self.actor.mean(obs)
-        return mean + torch.randn(mean.shape, generator=self.sample_gen).to(mean.device) * \
-            self.actor.net.log_std.exp()
+            return mean
+        streams.check(obs.shape[0])
+        return mean + streams.normal(self.ctx.act_dim) * self.actor.net.log_std.exp()
 
     def policy(self) -> ActingPolicy:
-        return ActingPolicy(self._act, self.device,
-                            reset=lambda n, seed: self.sample_gen.manual_seed(seed))
+        acting = ActingPolicy(lambda obs: self._act(obs, acting.streams), self.device)
+        return acting
 
     # ---------------------------------------------------------------------- state
     def acting_modules(self) -> dict:

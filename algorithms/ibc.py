@@ -31,9 +31,10 @@ ExponentialDecay, here `ExponentialLR` with gamma = 0.99^(1/100) stepped per ste
 
 Inference: `inference_samples` (512) uniform samples per observation, `inference_langevin_steps`
 (100) Langevin steps with the same schedule and noise, then the lowest-energy sample (greedy).
-All rollouts' samples form one chain tensor (n * 512, act). Every random number comes from a
-CPU generator (training: `MINIBATCH`; acting: `POLICY_SAMPLING`, reseeded by `reset`) and is
-moved to the device, so a run samples the same on any device. Training is fp32
+All rollouts' samples form one chain tensor (n * 512, act). Every random number is drawn on
+the CPU and moved to the device, so a run samples the same on any device: training's from the
+`MINIBATCH` generator step by step; acting's from each rollout's own stream (`reset`), a
+rollout's whole chain in one draw, copied once (pinned on CUDA) before the chain runs. Training is fp32
 (`precision=bf16` is not applied: the energy gradients drive the sampler).
 """
 from __future__ import annotations
@@ -50,8 +51,8 @@ from algorithms.common.data import (buffer_state, load_buffer_state, sample_mini
                                     transition_buffer)
 from algorithms.common.networks import ACTIVATIONS, activation
 from algorithms.common.normalizers import MinMax, Normalizer
-from algorithms.common.policy import ActingPolicy
-from bimanual.seeding import Purpose
+from algorithms.common.policy import ActingPolicy, in_blocks
+from bimanual.seeding import Purpose, RolloutStreams
 
 
 @dataclass
@@ -203,36 +204,47 @@ def step_sizes(cfg: IBCConfig, n: int) -> list[float]:
     return [(s0 - s1) * (1 - k / (n - 1)) ** p + s1 for k in range(n)]
 
 
+Noise = Callable[[int], torch.Tensor]  # chain step k -> its (N, act) standard-normal draw
+
+
+def generator_noise(generator: torch.Generator, shape, device) -> Noise:
+    """Each chain step's noise drawn when it is needed from one CPU generator (training)."""
+    return lambda _k: torch.randn(shape, generator=generator).to(device)
+
+
 def langevin(energy: Callable[[torch.Tensor], torch.Tensor], actions: torch.Tensor,
              cfg: IBCConfig, steps: int, lo: float, hi: float,
-             generator: torch.Generator) -> torch.Tensor:
+             noise: Noise | torch.Generator) -> torch.Tensor:
     """Run the Langevin chain of the module docstring on `actions` (N, act); `energy` maps
-    (N, act) -> (N,). Returns the detached final samples; noise is drawn on the CPU
-    `generator` and moved to the actions' device."""
+    (N, act) -> (N,). Returns the detached final samples. `noise` gives step k's draw (a
+    generator: drawn on it, on the CPU, and moved to the actions' device)."""
+    if isinstance(noise, torch.Generator):
+        noise = generator_noise(noise, actions.shape, actions.device)
     a = actions.detach()
     with torch.enable_grad():
-        for step in step_sizes(cfg, steps):
+        for i, step in enumerate(step_sizes(cfg, steps)):
             a.requires_grad_(True)
             (grad,) = torch.autograd.grad(energy(a).sum(), a)
-            noise = torch.randn(a.shape, generator=generator).to(a.device)
-            delta = step * (0.5 * grad + cfg.langevin_noise * noise)
+            n_k = noise(i)
+            delta = step * (0.5 * grad + cfg.langevin_noise * n_k)
             c = cfg.langevin_delta_clip
             a = (a.detach() - delta.clamp(-c, c)).clamp(lo, hi)
     return a
 
 
 def langevin_fast(eg: EnergyGrad, actions: torch.Tensor, cfg: IBCConfig, steps: int, lo: float,
-                  hi: float, generator: torch.Generator, rows: int = 512) -> torch.Tensor:
-    """`langevin` with `EnergyGrad`: the same chain and the same noise draws (one (N, act)
-    tensor per step from `generator`), the rows handled `rows` at a time so that each
-    block's activations stay in cache."""
+                  hi: float, noise: Noise, rows: int | None = 512) -> torch.Tensor:
+    """`langevin` with `EnergyGrad`: the same chain and the same noise draws, the rows handled
+    `rows` at a time so that each block's activations stay in a CPU's cache (None: all rows
+    in one pass, as on a GPU)."""
     a = actions.detach().clone()
     n, c = a.shape[0], cfg.langevin_delta_clip
-    for step in step_sizes(cfg, steps):
-        noise = torch.randn(a.shape, generator=generator).to(a.device)
+    rows = rows or n
+    for i, step in enumerate(step_sizes(cfg, steps)):
+        n_k = noise(i)
         for r0 in range(0, n, rows):
             r = slice(r0, min(n, r0 + rows))
-            delta = step * (0.5 * eg.grad(a[r], r) + cfg.langevin_noise * noise[r])
+            delta = step * (0.5 * eg.grad(a[r], r) + cfg.langevin_noise * n_k[r])
             a[r] = (a[r] - delta.clamp(-c, c)).clamp(lo, hi)
     return a
 
@@ -279,7 +291,7 @@ class IBC(Algorithm):
         self.lr_sched = torch.optim.lr_scheduler.ExponentialLR(
             self.opt, gamma=cfg.lr_decay ** (1.0 / cfg.lr_decay_steps))
         self.gen = ctx.torch_generator(Purpose.MINIBATCH)        # minibatches, training chains
-        self.sample_gen = ctx.torch_generator(Purpose.POLICY_SAMPLING)  # reseeded per episode set
+        self.streams = RolloutStreams([], self.device)  # the acting rollouts' own (`reset_episodes`)
         self.buffer = transition_buffer({"obs_window": obs[obs_idx], "action": actions},
                                         ["obs_window", "action"], self.gen, replacement=True)
         self.history = ObservationHistory(cfg.obs_history)
@@ -290,22 +302,43 @@ class IBC(Algorithm):
         """(n, H, obs) raw -> (n, H * obs) z-scored."""
         return self.obs_norm(obs_window).flatten(1)
 
-    def chain(self, obs: torch.Tensor, k: int, steps: int, gen: torch.Generator) -> torch.Tensor:
-        """k Langevin samples per observation row of `obs` (n, D): (n, k, act), detached."""
+    def chain(self, obs: torch.Tensor, k: int, steps: int, init: torch.Tensor,
+              noise: Noise) -> torch.Tensor:
+        """k Langevin samples per observation row of `obs` (n, D) from `init` (n * k, act):
+        (n, k, act), detached."""
         n = obs.shape[0]
         obs_rep = obs.repeat_interleave(k, 0)
-        init = uniform((n * k, self.ctx.act_dim), self.lo, self.hi, gen, self.device)
         with frozen(self.model):
             out = langevin(lambda a: self.model(obs_rep, a), init, self.cfg, steps, self.lo,
-                           self.hi, gen)
+                           self.hi, noise)
         return out.view(n, k, -1)
+
+    def training_chain(self, obs: torch.Tensor, k: int, steps: int) -> torch.Tensor:
+        """The counter-examples' chain, its draws from the training generator."""
+        shape = (obs.shape[0] * k, self.ctx.act_dim)
+        init = uniform(shape, self.lo, self.hi, self.gen, self.device)
+        return self.chain(obs, k, steps, init, generator_noise(self.gen, shape, self.device))
+
+    def acting_draws(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The inference chain's start samples (n, K, act) and noise (n, steps, K, act), each
+        rollout's from its own stream in one draw, moved to the device in one copy each."""
+        cfg, act = self.cfg, self.ctx.act_dim
+        k, steps = cfg.inference_samples, cfg.inference_langevin_steps
+        self.streams.check(n)
+        return self.streams.uniform(self.lo, self.hi, k, act), self.streams.normal(steps, k, act)
+
+    @staticmethod
+    def _flat_draws(init: torch.Tensor, chain: torch.Tensor) -> tuple[torch.Tensor, Noise]:
+        """`acting_draws` as one chain tensor (n * K, act) and its step-noise function."""
+        n, k, act = init.shape
+        return init.reshape(n * k, act), lambda i: chain[:, i].reshape(n * k, act)
 
     def loss(self, obs: torch.Tensor, expert: torch.Tensor) -> dict[str, torch.Tensor]:
         """InfoNCE + gradient penalty on normalised (B, D) observations, (B, act) actions."""
         cfg = self.cfg
         b, k = obs.shape[0], cfg.counter_examples
         self.model.eval()
-        negatives = self.chain(obs, k, cfg.langevin_steps, self.gen)
+        negatives = self.training_chain(obs, k, cfg.langevin_steps)
         self.model.train()
         actions = torch.cat([expert.unsqueeze(1), negatives], 1).reshape(b * (1 + k), -1)
         penalise = cfg.grad_penalty_weight > 0
@@ -340,46 +373,54 @@ class IBC(Algorithm):
                 self.ctx.log(metrics, self.step)
 
     # --------------------------------------------------------------------------- acting
-    chain_rows = 512  # rows of the inference chain per pass through the trunk (cache-sized)
+    chain_rows = 512  # rows of the inference chain per pass on a CPU (cache-sized); GPU: one pass
 
-    def predict(self, obs_window: torch.Tensor) -> torch.Tensor:
+    def predict(self, obs_window: torch.Tensor, init: torch.Tensor | None = None,
+                chain: torch.Tensor | None = None) -> torch.Tensor:
         """(n, H, obs) raw -> (n, act) raw: the lowest-energy sample of each row's chain
-        (`EnergyGrad` for the ReLU trunk; otherwise `predict_reference`)."""
+        (`EnergyGrad` for the ReLU trunk; otherwise `predict_reference`). `init`, `chain`:
+        the rows' `acting_draws` (None: drawn here)."""
         cfg = self.cfg
         self.model.eval()
+        if init is None:
+            init, chain = self.acting_draws(obs_window.shape[0])
         if not EnergyGrad.supports(self.model):
-            return self.predict_reference(obs_window)
+            return self.predict_reference(obs_window, init, chain)
         with torch.inference_mode():
             obs = self.features(obs_window)
             n, k = obs.shape[0], cfg.inference_samples
             eg = EnergyGrad(self.model, obs, k)
-            init = uniform((n * k, self.ctx.act_dim), self.lo, self.hi, self.sample_gen,
-                           self.device)
+            init, noise = self._flat_draws(init, chain)
+            rows = None if self.device.type == "cuda" else self.chain_rows
             samples = langevin_fast(eg, init, cfg, cfg.inference_langevin_steps, self.lo, self.hi,
-                                    self.sample_gen, self.chain_rows)
+                                    noise, rows)
             energy = eg.energy(samples).view(n, k)
             best = samples.view(n, k, -1)[torch.arange(n, device=samples.device), energy.argmin(1)]
             out = self.act_norm.inverse(best)
         return out.clone()  # an ordinary tensor: callers may write into what they get
 
     @torch.no_grad()
-    def predict_reference(self, obs_window: torch.Tensor) -> torch.Tensor:
+    def predict_reference(self, obs_window: torch.Tensor, init: torch.Tensor | None = None,
+                          chain: torch.Tensor | None = None) -> torch.Tensor:
         """The straightforward path (autograd for dE/da, the whole network every step)."""
         cfg = self.cfg
         self.model.eval()
         obs = self.features(obs_window)
+        if init is None:
+            init, chain = self.acting_draws(obs.shape[0])
         samples = self.chain(obs, cfg.inference_samples, cfg.inference_langevin_steps,
-                             self.sample_gen)
+                             *self._flat_draws(init, chain))
         n, k, _ = samples.shape
         energy = self.model(obs.repeat_interleave(k, 0), samples.reshape(n * k, -1)).view(n, k)
         best = samples[torch.arange(n, device=samples.device), energy.argmin(1)]
         return self.act_norm.inverse(best)
 
     def act(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.predict(self.history(obs))
+        window = self.history(obs)
+        return in_blocks(self.predict, self.ctx.policy_block, window, *self.acting_draws(len(obs)))
 
-    def reset_episodes(self, n: int, seed: int = 0) -> None:
-        self.sample_gen.manual_seed(seed)
+    def reset_episodes(self, n: int, streams: RolloutStreams) -> None:
+        self.streams = streams
         self.history.reset()
 
     def policy(self) -> ActingPolicy:

@@ -15,9 +15,11 @@ worst per-step reward (`QuadInsert.worst_step_reward`, -2 with the paper's rewar
 and every step left up to the horizon, so an episode that blows up scores exactly as badly as
 surviving to the horizon with the worst possible reward at every step.
 
-Seeding: `reseed(seed_sequence)` (or TorchRL's `set_seed(int)`) spawns one stream for the
-start-demo draws and one per simulation for its noise; callers take the sequence from
-`bimanual.seeding` so that evaluation and training collection never share a stream.
+Seeding: `reseed(seed_sequence)` (or TorchRL's `set_seed(int)`) gives simulation i of the
+batch two streams of its own, for its start-demo draws and for its noise, both children of
+the sequence's child i; a share of a batch split over processes counts i from its first row.
+So simulation i sees the same episodes whatever the batch size or the split. Callers take the
+sequence from `bimanual.seeding` so that evaluation and training collection never share one.
 """
 from __future__ import annotations
 
@@ -93,21 +95,20 @@ class BimanualEnv(EnvBase):
 
     # --------------------------------------------------------------------------- seeding
     def reseed(self, seed: np.random.SeedSequence) -> None:
-        """Seed the start draws and every simulation's noise from one seed sequence."""
+        """Seed every simulation's start draws and noise from one seed sequence."""
         self._set_seed(seed)
 
-    part = 0  # this env's share of a batch split over processes (`bimanual.parallel`)
-
-    def reseed_part(self, seeds: list[np.random.SeedSequence]) -> None:
-        """`reseed` with this share's sequence (a split batch sends every worker the list)."""
-        self.reseed(seeds[self.part])
+    first_row = 0  # the batch row of simulation 0 (a share of a split batch: `bimanual.parallel`)
 
     def _set_seed(self, seed: int | np.random.SeedSequence | None):
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        children = ss.spawn(self.n + 1)
-        self._rng = np.random.default_rng(children[0])
-        for noise, child in zip(self.batch.noises, children[1:]):
-            noise.rng = np.random.default_rng(child)
+        self._start_rngs = []
+        for i, noise in enumerate(self.batch.noises):
+            # child i of `ss`, as `ss.spawn` would make it, without changing `ss`
+            row = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, self.first_row + i))
+            start, noise_stream = row.spawn(2)
+            self._start_rngs.append(np.random.default_rng(start))
+            noise.rng = np.random.default_rng(noise_stream)
         return seed
 
     # ----------------------------------------------------------------------------- core
@@ -146,7 +147,7 @@ class BimanualEnv(EnvBase):
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict["_reset"].reshape(self.n).cpu().numpy()
         for i in np.flatnonzero(mask):
-            demo = self.demos[int(self._rng.integers(len(self.demos)))]
+            demo = self.demos[int(self._start_rngs[i].integers(len(self.demos)))]
             self._obs[i] = self.tasks[i].reset(demo)
             self._flags[i] = False
             if self.expert_labels:

@@ -4,9 +4,9 @@
 `BimanualEnv`s of n / w simulations each (their physics runs in the worker processes, the
 policy in the caller's), presented with the interface the evaluation uses: `n`, `reseed`,
 `reset`, `step`, `counters`, `close`, and the specs. The workers start once and live until
-`close()`. Each worker steps its own share with its own streams: `reseed(seed_sequence)`
-spawns one child per worker, so a run's evaluations are reproducible for a given number of
-workers (the streams differ from those of a one-process env of the same n).
+`close()`. Each worker steps its own share, rows `part * n / w` on: `reseed(seed_sequence)`
+sends every worker the same sequence and each simulation takes the streams of its row in the
+whole batch, so a split batch draws exactly what one process of the same n draws.
 
 It pays only where the caller and every worker have a core of their own: the env steps in
 lockstep with the policy, and TorchRL's ParallelEnv waits for its workers by spinning on
@@ -25,7 +25,7 @@ from torchrl.envs import ParallelEnv
 
 def _share(factory: Callable[..., object], num_envs: int, part: int):
     env = factory(num_envs=num_envs)
-    env.part = part
+    env.first_row = part * num_envs
     return env
 
 
@@ -42,7 +42,7 @@ class SplitEnv:
         self.action_spec = self.penv.action_spec
 
     def reseed(self, seed: np.random.SeedSequence) -> None:
-        self.penv.reseed_part(seed.spawn(self.workers))
+        self.penv.reseed(seed)
 
     def reset(self) -> TensorDictBase:
         return self.penv.reset().reshape(self.n)

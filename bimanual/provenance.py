@@ -35,8 +35,10 @@ def code_version() -> dict:
             packages[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             packages[name] = None
+    from bimanual.seeding import SCHEME
+
     return {"commit": commit, "dirty": None if status is None else bool(status),
-            "packages": packages}
+            "packages": packages, "seed_scheme": SCHEME}
 
 
 def differences(recorded: list[dict] | None, current: dict) -> list[str]:
@@ -53,6 +55,11 @@ def differences(recorded: list[dict] | None, current: dict) -> list[str]:
             found.append("uncommitted edits when it was made")
         if current["dirty"]:
             found.append("uncommitted edits here")
+        if rec.get("seed_scheme", 1) != current.get("seed_scheme", 1):
+            found.append(f"its random draws followed seed scheme {rec.get('seed_scheme', 1)}, this "
+                         f"code follows {current.get('seed_scheme', 1)}" + (
+                             " (scheme 1 drew over the whole batch, so a rollout depended on the "
+                             "rollouts beside it)" if rec.get("seed_scheme", 1) == 1 else ""))
         for name, version in current["packages"].items():
             if rec.get("packages", {}).get(name) != version:
                 found.append(f"{name} {rec.get('packages', {}).get(name)} made it, this is {version}")

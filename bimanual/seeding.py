@@ -13,7 +13,7 @@ Never add seeds arithmetically; add a purpose here instead.
 from __future__ import annotations
 
 import enum
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 import torch
@@ -61,3 +61,72 @@ def torch_seed(seed: int, purpose: Purpose, *index) -> int:
 
 def torch_generator(seed: int, purpose: Purpose, *index) -> torch.Generator:
     return torch.Generator().manual_seed(torch_seed(seed, purpose, *index))
+
+
+# The layout of the draws above. 2: every simulation of a batch draws its start, its noise and
+# its policy's samples from a stream of its own (rollout i is the same whatever the batch size
+# or the number of processes). 1 (unrecorded): draws were taken over the whole batch.
+SCHEME = 2
+
+
+def row_seeds(seed: int | Sequence[int], n: int) -> list[int]:
+    """n per-rollout torch seeds: `seed` itself when it is already a list of n, else rollout
+    i's seed is drawn from `SeedSequence([seed, i])` (so it does not depend on n)."""
+    if isinstance(seed, (list, tuple)):
+        if len(seed) != n:
+            raise ValueError(f"{len(seed)} rollout seeds given for a batch of {n}")
+        return [int(s) for s in seed]
+    return [int(np.random.SeedSequence([int(seed), i]).generate_state(1, np.uint64)[0]
+                >> np.uint64(1)) for i in range(n)]
+
+
+def rollout_seeds(seed: int, purpose: Purpose, index: int, n: int) -> list[int]:
+    """The torch seeds of rollouts 0..n-1 of consumer (purpose, index): (seed, purpose, index, i)."""
+    return [torch_seed(seed, purpose, index, i) for i in range(n)]
+
+
+class RolloutStreams:
+    """One torch generator per rollout of a batch, so that a rollout's samples never depend on
+    which or how many rollouts run beside it.
+
+    A draw is one call per rollout (a Python loop over n generators, each drawing all it
+    needs at once: a step's Gaussian noise, a whole Langevin chain, a denoising run), stacked
+    into one (n, ...) tensor. The draws are made on the CPU and moved to `device` in one copy,
+    so a policy samples the same numbers on any device; on CUDA the stack is pinned so that
+    the copy does not stall the host."""
+
+    def __init__(self, seeds: Sequence[int], device: torch.device | str = "cpu"):
+        self.gens = [torch.Generator().manual_seed(int(s)) for s in seeds]
+        self.device = torch.device(device)
+
+    def __len__(self) -> int:
+        return len(self.gens)
+
+    def _move(self, x: torch.Tensor) -> torch.Tensor:
+        if self.device.type == "cpu":
+            return x
+        if self.device.type == "cuda":
+            x = x.pin_memory()
+        return x.to(self.device, non_blocking=True)
+
+    def normal(self, *shape: int, dtype=torch.float32) -> torch.Tensor:
+        """(n, *shape) standard normal: each rollout's one draw of `shape`."""
+        return self._move(torch.stack([torch.randn(shape, generator=g, dtype=dtype)
+                                       for g in self.gens]))
+
+    def normal_sequence(self, count: int, *shape: int, dtype=torch.float32) -> torch.Tensor:
+        """(n, count, *shape): each rollout's next `count` draws of `shape`, one after another
+        (the draws a loop of `count` separate `normal(*shape)` calls would give)."""
+        return self._move(torch.stack([
+            torch.stack([torch.randn(shape, generator=g, dtype=dtype) for _ in range(count)])
+            for g in self.gens]))
+
+    def uniform(self, lo: float, hi: float, *shape: int) -> torch.Tensor:
+        """(n, *shape) uniform on [lo, hi)."""
+        u = torch.stack([torch.rand(shape, generator=g) for g in self.gens])
+        return self._move(lo + (hi - lo) * u)
+
+    def check(self, n: int) -> None:
+        if n != len(self.gens):
+            raise ValueError(f"the policy was reset for {len(self.gens)} rollouts but is asked "
+                             f"for {n} actions: call policy.reset(n, seed) with the batch size")

@@ -35,6 +35,7 @@ eval:
   num_evals: 10        # evenly spaced over training
   rollouts: 10         # per evaluation, stepped as one batch
   workers: 1           # processes that step the simulations (rollouts: a multiple of it; 1: this process)
+  policy_block: 10     # rollouts per network call while acting: a fixed shape keeps rollout i the same for any batch size
   starts: train        # train: original demos of the training split (the paper) | val: held out
   horizon: ${env.task.eval_horizon}
   train_horizon: ${env.task.train_horizon}   # horizon of training rollouts (DAgger)

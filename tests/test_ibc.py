@@ -13,6 +13,7 @@ from torch import nn
 
 from algorithms.common.base import AlgoConfigError, typed_config
 from algorithms.ibc import IBC, IBCConfig, langevin, step_sizes
+from bimanual.seeding import RolloutStreams, row_seeds
 
 TINY = dict(iterations=4, batch_size=16, depth=2, width=32, counter_examples=4, langevin_steps=3,
             inference_samples=8, inference_langevin_steps=3, log_every=2)
@@ -115,6 +116,7 @@ def test_greedy_inference_returns_the_minimum_of_each_rows_energy():
     obs = ds.data["observation"][:6]
     window = obs.unsqueeze(1).repeat(1, 2, 1)
     target = algo.model.target(algo.features(window))
+    algo.streams = RolloutStreams(row_seeds(0, len(window)))
     out = algo.predict(window)
     err = (algo.act_norm(out) - target).abs()
     print(f"|argmin - target| (normalised) mean {err.mean():.4f} max {err.max():.4f}")
@@ -138,7 +140,7 @@ def test_infonce_learns_a_toy_function():
     window = obs[probe].unsqueeze(1).repeat(1, 2, 1)
 
     def mae():
-        algo.sample_gen.manual_seed(0)
+        algo.streams = RolloutStreams(row_seeds(0, len(window)))
         return float((algo.predict(window) - act[probe]).abs().mean())
 
     untrained = mae()
@@ -192,7 +194,8 @@ def test_acting_policy_keeps_the_previous_observation_per_rollout():
     def step(x):
         algo.model.seen.clear()
         policy(TensorDict({"observation": x}, [x.shape[0]]))
-        first = algo.model.seen[0][::k]  # one row per rollout (the chain repeats it k times)
+        # one row per rollout (the chain repeats it k times; the block pads it to 10 rollouts)
+        first = algo.model.seen[0][::k][:2]
         return first.view(-1, 2, 3) * algo.obs_norm.std + algo.obs_norm.mean  # raw [o_t-1, o_t]
 
     x = [torch.full((2, 3), float(v)) + torch.tensor([[0.0], [100.0]]) for v in range(3)]

@@ -11,6 +11,7 @@ from tensordict import TensorDict
 from algorithms.bench import SyntheticDataset
 from algorithms.common.base import Context, build
 from algorithms.diffusion import ConditionalUNet1D
+from bimanual.seeding import RolloutStreams, row_seeds
 
 
 def _data():
@@ -53,12 +54,13 @@ def test_diffusion_predict_matches_reference(inference, steps, batch):
     algo.film_rows = 4  # several FiLM products per call
     obs = algo.obs_norm(torch.randn(batch, 4, 6))
     with torch.inference_mode():
-        algo.sample_gen.manual_seed(5)
+        algo.streams = RolloutStreams(row_seeds(5, batch))
         ref = algo.predict_reference(obs)
-        state = algo.sample_gen.get_state()
-        algo.sample_gen.manual_seed(5)
+        states = [g.get_state() for g in algo.streams.gens]
+        algo.streams = RolloutStreams(row_seeds(5, batch))
         out = algo.predict(obs)
-        assert torch.equal(algo.sample_gen.get_state(), state)  # the same noise draws
+        # each rollout's stream gave the same noise draws, as many of them
+        assert all(torch.equal(g.get_state(), st) for g, st in zip(algo.streams.gens, states))
     assert torch.allclose(out, ref, atol=1e-5, rtol=0), (out - ref).abs().max()
 
 
@@ -79,9 +81,9 @@ def test_ibc_fast_chain_matches_autograd(depth, batch):
     algo = _algo("ibc", depth=depth, width=32, inference_samples=16, inference_langevin_steps=10)
     algo.chain_rows = 20  # several row blocks per step
     obs = torch.randn(batch, 2, 6)
-    algo.sample_gen.manual_seed(3)
+    algo.streams = RolloutStreams(row_seeds(3, batch))
     ref = algo.act_norm(algo.predict_reference(obs))
-    algo.sample_gen.manual_seed(3)
+    algo.streams = RolloutStreams(row_seeds(3, batch))
     out = algo.act_norm(algo.predict(obs))
     assert torch.allclose(out, ref, atol=1e-5, rtol=0), (out - ref).abs().max()
     assert all(p.requires_grad for p in algo.model.parameters())  # restored after sampling
@@ -107,7 +109,7 @@ def test_ibc_energy_grad_matches_autograd():
 def test_ibc_training_chain_no_weight_grads():
     algo = _algo("ibc", depth=2, width=16, batch_size=4, counter_examples=3, langevin_steps=3)
     obs = torch.randn(4, 12)
-    neg = algo.chain(obs, 3, 3, algo.gen)
+    neg = algo.training_chain(obs, 3, 3)
     assert neg.shape == (4, 3, 4) and not neg.requires_grad
     assert all(p.grad is None and p.requires_grad for p in algo.model.parameters())
     algo.train_until(2)  # the update still gets its weight gradients

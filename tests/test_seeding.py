@@ -13,7 +13,7 @@ ROUNDS, ROUND_ROLLOUTS = 40, 16         # DAgger at budget=paper
 def _draws(env, ss, n_starts=8):
     """What a reseeded env will use: its start-demo draws and each simulation's first noise."""
     env.reseed(ss)
-    starts = tuple(env._rng.integers(200, size=n_starts).tolist())  # 200 training demos
+    starts = tuple(int(r.integers(200)) for r in env._start_rngs)  # 200 training demos
     noise = [tuple(t.noise.rng.random(3).tolist()) for t in env.tasks]
     return starts, noise
 

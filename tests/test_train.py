@@ -113,8 +113,13 @@ def test_code_differences_name_what_changed():
     assert provenance.differences([now], {**now, "dirty": True}) == ["uncommitted edits here"]
     assert "reproducibility bug" in provenance.why_not_reproduced([now], now)[0]
     assert provenance.why_not_reproduced([old], now)[0].startswith("commit aaaaaaaaaaaa")
+    before = {**now, "seed_scheme": 1}
+    assert provenance.differences([before], {**now, "seed_scheme": 2}) == [
+        "its random draws followed seed scheme 1, this code follows 2 (scheme 1 drew over the "
+        "whole batch, so a rollout depended on the rollouts beside it)"]
+    assert provenance.differences([now], {**now, "seed_scheme": 2})  # unrecorded: scheme 1
     version = provenance.code_version()
-    assert set(version) == {"commit", "dirty", "packages"}
+    assert set(version) == {"commit", "dirty", "packages", "seed_scheme"}
     assert set(version["packages"]) == set(provenance.PACKAGES)
 
 
@@ -201,6 +206,24 @@ def test_evaluation_stepped_by_two_processes_and_reevaluated_alike(warm, tmp_pat
     again = json.loads(out.read_text())
     assert again["workers"] == 2 and again["reproduces_stored"] is True
     assert again["evaluation"]["returns"] == res["best"]["returns"]
+
+
+def test_any_rollout_count_keeps_the_stored_rollouts(warm, tmp_path):
+    """A stochastic BC run scored by 4 rollouts: re-evaluated with 2, 6, or split over two
+    processes, its first rollouts are the stored ones, rollout for rollout."""
+    r = train(["algo=bc", "eval.rollouts=4", f"hydra.run.dir={tmp_path}/run"], warm)
+    assert r.returncode == 0, r.stdout + r.stderr
+    res = json.loads((tmp_path / "run" / "results.json").read_text())
+    stored = res["best"]
+    assert len(set(stored["returns"])) > 1  # the rollouts are different episodes
+    for n, extra in ((2, []), (6, []), (4, ["eval.workers=2"])):
+        e = evaluate([f"run={tmp_path}/run", f"rollouts={n}", f"name=r{n}", *extra])
+        assert e.returncode == 0, e.stdout + e.stderr
+        out = json.loads((tmp_path / "run" / "eval" / f"r{n}.json").read_text())
+        kept = min(n, 4)
+        assert out["compared_rollouts"] == kept and out["reproduces_stored"] is True, out
+        assert out["evaluation"]["returns"][:kept] == stored["returns"][:kept]
+        assert f"first {kept} rollouts: True" in e.stdout
 
 
 def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):

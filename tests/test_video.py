@@ -37,6 +37,18 @@ def test_one_short_rollout_gives_an_mp4_and_a_strip(run):
     assert len(imageio.mimread(mp4s[0])) == 10  # 20 steps, every 2nd
 
 
+def test_videos_show_the_scored_rollouts(run):
+    """video.py replays the stored best evaluation's episodes (stochastic BC), rollout i as
+    scored, even when it records fewer rollouts than were scored."""
+    import json
+
+    stored = json.loads((run / "results.json").read_text())["best"]["returns"]
+    r = video([f"run={run}", "rollouts=1", "every=50", "width=32", "height=24",
+               "strip_frames=2", f"out={run}/scored"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"return {stored[0]:.2f}," in r.stdout and "differ" not in r.stdout, r.stdout
+
+
 def test_a_missing_checkpoint_is_named_and_nothing_is_written(run, tmp_path):
     bare = tmp_path / "bare"
     bare.mkdir()

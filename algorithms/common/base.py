@@ -82,6 +82,7 @@ class Context:
     train_horizon: int = 1600
     device: torch.device = dataclasses.field(default_factory=lambda: torch.device("cpu"))
     precision: str = "32"  # 32 | bf16 (autocast in training where the algorithm allows it)
+    policy_block: int = 10  # rollouts per network call while acting (`policy.in_blocks`)
 
     def make_env(self, num_envs: int, expert_labels: bool = False):
         """A batched training env in this process."""

@@ -11,8 +11,8 @@ from algorithms.common.base import Algorithm, AlgoConfig, AlgoConfigError
 from algorithms.common.chunking import ChunkExecutor, check_horizons, window_indices
 from algorithms.common.data import GatherWindows, buffer_state, load_buffer_state, window_buffer
 from algorithms.common.normalizers import MinMax
-from algorithms.common.policy import ActingPolicy
-from bimanual.seeding import Purpose
+from algorithms.common.policy import ActingPolicy, in_blocks
+from bimanual.seeding import Purpose, RolloutStreams
 
 
 @dataclass
@@ -54,7 +54,7 @@ class ChunkedImitator(Algorithm):
         self.obs_norm = MinMax(ctx.obs_dim).fit(obs).to(self.device)
         self.act_norm = MinMax(ctx.act_dim).fit(actions).to(self.device)
         self.gen = ctx.torch_generator(Purpose.MINIBATCH)
-        self.sample_gen = ctx.torch_generator(Purpose.POLICY_SAMPLING)
+        self.streams = RolloutStreams([], self.device)  # the acting rollouts' own (see `reset_episodes`)
         self.windows = GatherWindows(obs, actions, obs_idx, act_idx)
         self.buffer = window_buffer(self.windows, cfg.batch_size, self.gen)
         self.n_windows = len(obs_idx)
@@ -66,8 +66,14 @@ class ChunkedImitator(Algorithm):
     def loss(self, obs_w: torch.Tensor, act_chunk: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
-    def predict(self, obs_w: torch.Tensor) -> torch.Tensor:
+    def predict(self, obs_w: torch.Tensor, noise: torch.Tensor | None = None) -> torch.Tensor:
+        """`noise`: the rows' `acting_noise` (None: drawn here from the acting streams)."""
         raise NotImplementedError
+
+    def acting_noise(self, n: int) -> torch.Tensor | None:
+        """The random draws `predict` needs for n rollouts, from their own streams (None: it
+        needs none)."""
+        return None
 
     def after_update(self) -> None:
         """Hook after every optimiser step (EMA, LR schedule)."""
@@ -105,11 +111,14 @@ class ChunkedImitator(Algorithm):
     def _predict_raw(self, obs_window: torch.Tensor) -> torch.Tensor:
         self.model.eval()
         with torch.inference_mode():  # no autograd bookkeeping (version counters, views)
-            chunk = self.act_norm.inverse(self.predict(self.obs_norm(obs_window)).float())
+            obs_w = self.obs_norm(obs_window)
+            noise = self.acting_noise(obs_w.shape[0])
+            args = (obs_w,) if noise is None else (obs_w, noise)
+            chunk = self.act_norm.inverse(in_blocks(self.predict, self.ctx.policy_block, *args).float())
         return chunk.clone()  # an ordinary tensor: callers may write into what they get
 
-    def reset_episodes(self, n: int, seed: int = 0) -> None:
-        self.sample_gen.manual_seed(seed)
+    def reset_episodes(self, n: int, streams: RolloutStreams) -> None:
+        self.streams = streams
         self.executor.reset(n)
 
     def policy(self) -> ActingPolicy:

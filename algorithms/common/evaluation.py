@@ -1,4 +1,4 @@
-"""The evaluation protocol (SPEC §5): rollouts of one evaluation stepped as a batch.
+"""The evaluation protocol: rollouts of one evaluation stepped as a batch.
 
 All rollouts of an evaluation live in one batched env (batch [rollouts]); the policy is called
 once per step for all of them. A rollout that ends stays done (the env holds it) until the
@@ -23,21 +23,25 @@ def evaluation_steps(total: int, num_evals: int) -> list[int]:
 
 
 def scheduled_evaluation(env, policy, run_seed: int, k: int, **kw) -> dict:
-    """Evaluation k of a run: its starts and noise from the run's EVALUATION stream k, the
-    policy's sampling from POLICY_SAMPLING k, so a run, its re-evaluation and its videos see
-    the same episodes and no training collection can repeat them."""
+    """Evaluation k of a run: rollout i's start and noise from the run's EVALUATION stream
+    (k, i), its policy samples from POLICY_SAMPLING (k, i). So a run, its re-evaluation and its
+    videos see the same episodes, rollout i is the same whether 1 or 100 run beside it, and no
+    training collection can repeat them."""
     from bimanual import seeding
     from bimanual.seeding import Purpose
 
     env.reseed(seeding.stream(run_seed, Purpose.EVALUATION, k))
-    return run_evaluation(env, policy, seed=seeding.torch_seed(run_seed, Purpose.POLICY_SAMPLING, k), **kw)
+    return run_evaluation(env, policy, seed=seeding.rollout_seeds(
+        run_seed, Purpose.POLICY_SAMPLING, k, env.n), **kw)
 
 
-def run_evaluation(env, policy, seed: int = 0, keep_samples: bool = True, on_step=None) -> dict:
+def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = True,
+                   on_step=None) -> dict:
     """Roll every simulation of `env` out once with `policy`, the algorithm's acting
     TensorDict module (`observation` in, `action` out, `reset(n, seed)`).
 
-    `seed` seeds the policy's own sampling for these episodes (the caller seeds the env).
+    `seed` seeds the policy's own sampling for these episodes: the n rollouts' seeds, or one
+    int they are derived from (the caller seeds the env).
     Besides return, success and steps, the result counts what went wrong: episodes whose
     physics diverged (`unstable_episodes`; the env charged them the worst reward up to the
     horizon), invalid 6-D rotations in the policy's actions and singular OSC steps.

@@ -15,8 +15,8 @@ import torch
 from algorithms.common.base import Algorithm, AlgoConfig, AlgoConfigError
 from algorithms.common.networks import ACTIVATIONS, GaussianPolicy, add_elastic_net_grad_
 from algorithms.common.normalizers import MODES, Normalizer
-from algorithms.common.policy import ActingPolicy
-from bimanual.seeding import Purpose
+from algorithms.common.policy import ActingPolicy, in_blocks
+from bimanual.seeding import Purpose, RolloutStreams
 
 
 @dataclass
@@ -48,7 +48,6 @@ class GaussianImitator(Algorithm):
         self.net = GaussianPolicy(ctx.obs_dim, ctx.act_dim, list(cfg.hidden), cfg.activation).to(self.device)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
         self.gen = ctx.torch_generator(Purpose.MINIBATCH)           # minibatches, training samples
-        self.sample_gen = ctx.torch_generator(Purpose.POLICY_SAMPLING)  # reseeded per episode set
 
     def update(self, obs: torch.Tensor, act: torch.Tensor) -> float:
         """One Adam step on NLL + elastic net; returns the NLL."""
@@ -59,12 +58,17 @@ class GaussianImitator(Algorithm):
         self.opt.step()
         return float(nll.detach())
 
-    def sample_action(self, obs: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        return self.net.act(self.norm(obs), self.cfg.deterministic_eval, generator)
+    def sample_action(self, obs: torch.Tensor, streams: RolloutStreams) -> torch.Tensor:
+        """The acting policy's action: the mean, or a sample with each rollout's own noise."""
+        mean = in_blocks(lambda o: self.net.act(self.norm(o), True), self.ctx.policy_block, obs)
+        if self.cfg.deterministic_eval:
+            return mean
+        streams.check(obs.shape[0])
+        return mean + streams.normal(self.ctx.act_dim) * self.net.log_std.exp()
 
     def policy(self) -> ActingPolicy:
-        return ActingPolicy(lambda obs: self.sample_action(obs, self.sample_gen), self.device,
-                            reset=lambda n, seed: self.sample_gen.manual_seed(seed))
+        acting = ActingPolicy(lambda obs: self.sample_action(obs, acting.streams), self.device)
+        return acting
 
     def acting_modules(self) -> dict:
         return {"policy": self.net, "norm": self.norm}

@@ -41,13 +41,16 @@ class GaussianPolicy(nn.Module):
     def nll(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return -self.distribution(obs).log_prob(action).sum(-1).mean()
 
-    def act(self, obs: torch.Tensor, deterministic: bool, generator: torch.Generator | None = None):
+    def act(self, obs: torch.Tensor, deterministic: bool, generator: torch.Generator | None = None,
+            noise: torch.Tensor | None = None):
+        """The mean, or a sample with the given standard-normal `noise` (n, act) or, without
+        it, noise drawn from `generator` (None: torch's global RNG)."""
         mean = self.net(obs)
         if deterministic:
             return mean
-        # drawn on the generator's (CPU) device and moved: the same samples on any device
-        noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype).to(mean.device)
-        return mean + noise * self.log_std.exp()
+        if noise is None:  # drawn on the generator's (CPU) device and moved: same on any device
+            noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype).to(mean.device)
+        return mean + noise.to(mean.dtype) * self.log_std.exp()
 
 
 def _weights(module: nn.Module) -> list[torch.Tensor]:
