@@ -151,6 +151,37 @@ def inference(name: str, device: torch.device, batch: int, **over) -> dict:
             "weight_bytes": weight_bytes_per_call(name, algo, batch)}
 
 
+def draw_cost(name: str, over: dict, batch: int = 10) -> dict:
+    """ms of one policy call's random draws at `batch`, side by side: each rollout from its own
+    stream (what acting does) and, as before per-rollout streams, one generator over the batch
+    (same numbers of draws in the same shapes per step)."""
+    from bimanual.seeding import RolloutStreams, row_seeds
+
+    g = torch.Generator().manual_seed(0)
+    cfg = OmegaConf.merge(OmegaConf.load(CONF / "algo" / f"{name}.yaml"),
+                          OmegaConf.load(CONF / "budget" / "paper" / f"{name}.yaml"), over)
+    act = 18
+    if name in ("bc", "dagger", "gail"):
+        shared = lambda: torch.randn((batch, act), generator=g)  # noqa: E731
+        own = lambda s: s.step_normal(act)  # noqa: E731
+    elif name == "diffusion":
+        steps = cfg.diffusion_steps if cfg.inference == "ddpm" else cfg.inference_steps
+        draws = 1 + (steps - 1 if cfg.inference == "ddpm" else 0)  # the start, then noisy steps
+        shared = lambda: [torch.randn((batch, cfg.pred_horizon, act), generator=g)  # noqa: E731
+                          for _ in range(draws)]
+        own = lambda s: s.normal_sequence(draws, cfg.pred_horizon, act)  # noqa: E731
+    elif name == "ibc":
+        k, steps = cfg.inference_samples, cfg.inference_langevin_steps
+        shared = lambda: (torch.rand((batch * k, act), generator=g),  # noqa: E731
+                          [torch.randn((batch * k, act), generator=g) for _ in range(steps)])
+        own = lambda s: (s.uniform(-1.1, 1.1, k, act), s.normal(steps, k, act))  # noqa: E731
+    else:
+        raise ValueError(name)
+    streams = RolloutStreams(row_seeds(0, batch))
+    return {"shared_stream_ms": _time(shared) * 1e3,
+            "per_rollout_streams_ms": _time(lambda: own(streams)) * 1e3}
+
+
 def bound_ms(flops: float, weight_bytes: float, limits: dict) -> float:
     return 1e3 * max(weight_bytes / (limits["mem_bandwidth_GBps"] * 1e9),
                      flops / (limits["matmul_GFLOPps"] * 1e9))
@@ -207,6 +238,15 @@ def main(argv=None):
                       f"weight_MB_per_call_batch{b}": round(m["weight_bytes"] / 1e6, 2)})
             print(f"{label:18s} batch {b:2d}: {m['ms']:10.3f} ms/call   bound {bound:10.3f} ms"
                   f"   ratio {m['ms'] / bound:5.2f}", flush=True)
+        if name != "act":  # ACT acts with z = 0: it draws nothing
+            d = draw_cost(name, over)
+            added = d["per_rollout_streams_ms"] - d["shared_stream_ms"]
+            r.update({"draws_ms_batch10_shared_stream": round(d["shared_stream_ms"], 4),
+                      "draws_ms_batch10_per_rollout_streams": round(d["per_rollout_streams_ms"], 4),
+                      "draws_added_fraction_of_call_batch10": round(added / r["ms_per_call_batch10"], 4)})
+            print(f"{label:18s} batch 10 draws: shared stream {d['shared_stream_ms']:.4f} ms, "
+                  f"per-rollout streams {d['per_rollout_streams_ms']:.4f} ms "
+                  f"({100 * added / r['ms_per_call_batch10']:+.2f} % of the call)", flush=True)
     for name in ("bc", "act", "diffusion", "ibc"):
         if only and name not in only:
             continue
@@ -224,7 +264,9 @@ def main(argv=None):
                                          for b in (1, 10)}
                                      for k, v in res.items() if "ratio_batch1" in v},
               "machine": machine(),
-              "note": "chunked policies: one call predicts a whole chunk (executed over 4 steps); "
+              "note": "draws_*: one call's random draws at batch 10, one generator over the batch "
+                      "(before per-rollout streams) vs each rollout's own stream (now), measured side by "
+                      "side; chunked policies: one call predicts a whole chunk (executed over 4 steps); "
                       "IBC: one call is one decision (512 samples x 100 Langevin steps); bound = max(weight "
                       "bytes / bandwidth, FLOPs / matmul rate) per call, ratio = ms / bound"}
     write_report(report, args.out)

@@ -335,7 +335,7 @@ class GAIL(Algorithm):
         if self.cfg.deterministic_eval:
             return mean
         streams.check(obs.shape[0])
-        return mean + streams.normal(self.ctx.act_dim) * self.actor.net.log_std.exp()
+        return mean + streams.step_normal(self.ctx.act_dim) * self.actor.net.log_std.exp()
 
     def policy(self) -> ActingPolicy:
         acting = ActingPolicy(lambda obs: self._act(obs, acting.streams), self.device)

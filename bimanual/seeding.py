@@ -121,6 +121,18 @@ class RolloutStreams:
             torch.stack([torch.randn(shape, generator=g, dtype=dtype) for _ in range(count)])
             for g in self.gens]))
 
+    STEP_BLOCK = 64  # per-step draws are taken this many steps at a time
+
+    def step_normal(self, dim: int) -> torch.Tensor:
+        """(n, dim) standard normal for one step: each rollout draws `STEP_BLOCK` steps' worth
+        at once and hands them out one step at a time, so a step costs one slice, not a loop
+        over the rollouts (rollout i's values still come from its stream alone)."""
+        buf = getattr(self, "_steps", None)
+        if buf is None or self._next == buf.shape[1] or buf.shape[2] != dim:
+            self._steps, self._next = self.normal(self.STEP_BLOCK, dim), 0
+        self._next += 1
+        return self._steps[:, self._next - 1]
+
     def uniform(self, lo: float, hi: float, *shape: int) -> torch.Tensor:
         """(n, *shape) uniform on [lo, hi)."""
         u = torch.stack([torch.rand(shape, generator=g) for g in self.gens])

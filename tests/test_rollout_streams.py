@@ -97,6 +97,11 @@ def test_rollout_streams_are_per_row_and_reproducible():
     seq = s1.normal_sequence(3, 2, 4)
     steps = torch.stack([s2.normal(2, 4) for _ in range(3)], 1)
     assert seq.shape == (2, 3, 2, 4) and torch.equal(seq, steps)
+    # step draws: handed out a block at a time, each rollout's from its own stream
+    s1, s2 = RolloutStreams(seeds), RolloutStreams(seeds[:2])
+    steps = [s1.step_normal(3) for _ in range(RolloutStreams.STEP_BLOCK + 2)]
+    assert all(torch.equal(a[:2], s2.step_normal(3)) for a in steps)
+    assert len({tuple(a[0].tolist()) for a in steps}) == len(steps)  # a new draw every step
     u = RolloutStreams(seeds).uniform(-1.1, 1.1, 100)
     assert u.shape == (5, 100) and float(u.min()) >= -1.1 and float(u.max()) < 1.1
     with pytest.raises(ValueError, match="reset for 5 rollouts but is asked for 4"):

@@ -64,7 +64,7 @@ class GaussianImitator(Algorithm):
         if self.cfg.deterministic_eval:
             return mean
         streams.check(obs.shape[0])
-        return mean + streams.normal(self.ctx.act_dim) * self.net.log_std.exp()
+        return mean + streams.step_normal(self.ctx.act_dim) * self.net.log_std.exp()
 
     def policy(self) -> ActingPolicy:
         acting = ActingPolicy(lambda obs: self.sample_action(obs, acting.streams), self.device)
