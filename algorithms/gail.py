@@ -16,10 +16,12 @@ Each iteration:
 4. **Advantages** by TorchRL's `GAE(gamma 0.995, lambda 0.99)` with the value net
    V(s, t) = 2 x 128 relu on [standardised obs, t / horizon] (standardised targets), then
    standardised.
-5. **Policy**: one TRPO step (max KL 0.01, CG damping 0.3, Fisher products on 10 %); then the
+5. **Policy**: one TRPO step (max KL 0.01, a trial rejected above 2 x max KL, CG damping 0.3,
+   Fisher products on 10 %); then the
    observation standardiser absorbs the batch (expertdata init, updated with every batch).
-6. **Value**: one trust-region regression step toward the GAE value targets (max mean squared
-   change 0.01, damping 0.1).
+6. **Value**: one trust-region regression step toward the GAE value targets: half the mean
+   squared change of the (standardised) predictions, the KL between unit-variance Gaussian
+   predictives, at most `vf_max_kl` 0.01; CG damping 0.1.
 7. **Discriminator** D(s, a): 2 x 256 relu on standardised [obs, action], zero-initialised
    logit; expert label 1, policy 0, class-balanced; loss = sigmoid cross-entropy -
    disc_entropy * Bernoulli entropy; one Adam step on the whole batch against as many expert

@@ -163,6 +163,33 @@ def test_line_search_backtracks_until_the_constraint_holds():
     assert r.objective_after > r.objective_before
 
 
+def test_a_step_is_rejected_only_above_the_constraint_slack():
+    """Full step: constraint = δ + 15·4δ² = 1.6 δ. Without slack it is rejected and the search
+    backtracks; with TRPO's slack of 2 (the reference's 2 · max_kl rule) the full step is kept."""
+    delta = 0.01
+    for slack, fraction in ((1.0, 0.5), (2.0, 1.0)):
+        params, objective, constraint = _quartic_problem(quartic=15.0)
+        r = trust_region_step(params, objective, constraint, max_constraint=delta, damping=0.0,
+                              constraint_slack=slack)
+        assert r.accepted and r.step_fraction == fraction, (slack, r)
+    assert r.constraint == pytest.approx(1.6 * delta, rel=1e-3)
+    with pytest.raises(ValueError, match="constraint_slack"):
+        trust_region_step(params, objective, constraint, delta, 0.0, constraint_slack=0.5)
+
+
+def test_trpo_uses_the_twice_max_kl_rejection_rule(monkeypatch):
+    import algorithms.common.trpo as trpo_module
+
+    seen = {}
+    real = trpo_module.trust_region_step
+    monkeypatch.setattr(trpo_module, "trust_region_step",
+                        lambda *a, **kw: seen.update(kw) or real(*a, **kw))
+    policy = Bandit()
+    trpo = TRPO(list(policy.parameters()), policy.dist, max_kl=0.01)
+    trpo.step(*_batch(policy, torch.Generator().manual_seed(0)))
+    assert seen["constraint_slack"] == 2.0 == TRPO.KL_SLACK
+
+
 @pytest.mark.parametrize("problem", [
     dict(quartic=1e6),                    # constraint violated at every tried fraction
     dict(quartic=0.0, concavity=1e7),     # objective worse at every tried fraction
@@ -242,7 +269,8 @@ def test_trpo_moves_a_gaussian_bandit_to_the_optimum_within_the_kl_bound():
         assert set(info) == {"kl", "surrogate_before", "surrogate_after", "entropy", "accepted",
                              "step_fraction", "backtracks"}
         kl = _normal_kl(m0, s0, policy.mean.detach(), policy.log_std.exp().detach())
-        assert kl <= 0.01 + 1e-6 and info["kl"] == pytest.approx(kl, rel=1e-4, abs=1e-9)
+        # a trial is rejected only above 2 max_kl (the reference's rule)
+        assert kl <= 2 * 0.01 + 1e-6 and info["kl"] == pytest.approx(kl, rel=1e-4, abs=1e-9)
         if i == 0:
             assert info["accepted"] and info["surrogate_after"] > info["surrogate_before"]
             assert kl > 0.005  # a real step, near the bound

@@ -141,15 +141,17 @@ def trust_region_step(params: list[Tensor], objective: Callable[[], Tensor],
                       constraint: Callable[[], Tensor], max_constraint: float, damping: float,
                       cg_iters: int = 10, fvp_constraint: Callable[[], Tensor] | None = None,
                       max_backtracks: int = 10, backtrack_ratio: float = 0.5,
-                      accept_ratio: float = 0.1) -> TrustRegionResult:
+                      accept_ratio: float = 0.1, constraint_slack: float = 1.0) -> TrustRegionResult:
     """Maximise objective() subject to constraint() <= max_constraint, in place on `params`.
 
     constraint is a divergence from the current parameters (0 with zero gradient there, e.g. a
     mean KL to a detached old policy); its Hessian (or that of fvp_constraint, e.g. the same
     divergence on a subsample) plus damping · I is the metric F. Direction s = CG(F, g); full
     step Δ = sqrt(2 max_constraint / sᵀF s) s; fractions t = backtrack_ratio^k, k = 0 ..
-    max_backtracks, are tried in turn and the first with constraint <= max_constraint,
-    improvement > 0 and improvement >= accept_ratio · t gᵀΔ is kept (see the module doc).
+    max_backtracks, are tried in turn and the first with constraint <= constraint_slack ·
+    max_constraint, improvement > 0 and improvement >= accept_ratio · t gᵀΔ is kept (see the
+    module doc). The step is sized for max_constraint; `constraint_slack` (TRPO: 2) is how far
+    the quadratic model may be off before a trial is rejected.
     Otherwise the parameters are restored bit for bit (also if a closure raises).
 
     Closures are called without arguments and must re-evaluate the model at the current
@@ -159,6 +161,7 @@ def trust_region_step(params: list[Tensor], objective: Callable[[], Tensor],
     _check_backtracks(max_backtracks)
     _check("backtrack_ratio", backtrack_ratio, 0 < backtrack_ratio < 1, "in (0, 1)")
     _check("accept_ratio", accept_ratio, accept_ratio >= 0, ">= 0")
+    _check("constraint_slack", constraint_slack, constraint_slack >= 1, ">= 1")
 
     x0 = get_flat(params)
     obj = objective()
@@ -182,7 +185,7 @@ def trust_region_step(params: list[Tensor], objective: Callable[[], Tensor],
             set_flat(params, x0 + t * full)
             with torch.no_grad():
                 c = constraint().item()
-                if c <= max_constraint:  # NaN fails every comparison: rejected
+                if c <= constraint_slack * max_constraint:  # NaN fails every comparison
                     f = objective().item()
                     improvement = f - f0
                     if improvement > 0 and improvement >= accept_ratio * t * expected:
@@ -230,11 +233,14 @@ class TRPO:
 
         L(θ) = mean(π_θ(a|s) / π_old(a|s) · A) + entropy_coef · mean H(π_θ(·|s))
 
-    subject to mean KL(π_old(·|s) || π_θ(·|s)) <= max_kl (`trust_region_step`), where π_old is
+    subject to mean KL(π_old(·|s) || π_θ(·|s)) <= max_kl (`trust_region_step`; as in the
+    reference, a trial step is rejected only when its KL exceeds 2 · max_kl), where π_old is
     dist_fn(obs) evaluated (without grad) at the start of the step. The Fisher-vector
     products use the KL on a random fvp_fraction subsample of the rows (at least 1), drawn
     with `generator`. log_prob, entropy and KL are summed over every dim after the batch dim.
     dist_fn is called afresh at every evaluation, so it must read the parameters in `params`."""
+
+    KL_SLACK = 2.0  # a trial step is kept while its KL <= 2 max_kl (the reference's rule)
 
     def __init__(self, params: list[Tensor], dist_fn: Callable[[Tensor], Distribution],
                  max_kl: float = 0.01, damping: float = 0.3, cg_iters: int = 10,
@@ -287,7 +293,8 @@ class TRPO:
 
         result = trust_region_step(self.params, surrogate, self._mean_kl(obs, old), self.max_kl,
                                    self.damping, self.cg_iters, fvp_constraint=fvp_kl,
-                                   max_backtracks=self.max_backtracks)
+                                   max_backtracks=self.max_backtracks,
+                                   constraint_slack=self.KL_SLACK)
         with torch.no_grad():
             entropy = _rows(self.dist_fn(obs).entropy(), n).mean().item()
         return {"kl": result.constraint, "surrogate_before": result.objective_before,

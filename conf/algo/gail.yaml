@@ -16,7 +16,7 @@ gamma: 0.995
 lam: 0.99
 vf_hidden: [128, 128]
 vf_activation: relu
-vf_max_kl: 0.01              # trust region of the value fit: mean squared change of predictions
+vf_max_kl: 0.01              # trust region of the value fit: half the mean squared change of predictions
 vf_damping: 0.1
 disc_hidden: [256, 256]
 disc_activation: relu
