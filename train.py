@@ -43,6 +43,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import evaluation_steps, scheduled_evaluation  # noqa: E402
 from algorithms.common.progress import RunProgress  # noqa: E402
+from algorithms.common.validation import validate  # noqa: E402
 from bimanual import provenance, seeding  # noqa: E402
 from bimanual.seeding import Purpose  # noqa: E402
 from sweeps import sensitivity  # noqa: E402
@@ -152,6 +153,24 @@ def load_expert_data(cfg, env_cfg):
                         expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
 
 
+def load_heldout(cfg, env_cfg, dataset):
+    """The validation split's expert transitions for `eval.validation` (generated on first
+    use, as `eval.starts=val` generates its demos), or None when it is off."""
+    from algorithms.common.validation import HeldOut
+    from bimanual.dataset import dataset_dir, load_dataset
+    from bimanual.demos import config_fingerprint
+
+    if not cfg.eval.validation:
+        return None
+    if int(cfg.eval.val_rows) < 1:
+        raise ConfigError(f"eval.val_rows={cfg.eval.val_rows} must be >= 1 (or set "
+                          f"eval.validation=false)")
+    ensure_split(cfg, env_cfg, "val", int(cfg.data.generate_n_val))
+    val = load_dataset(dataset_dir(cfg.data.root, env_cfg.name, "val"),
+                       expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
+    return HeldOut.from_data(val.data, dataset.data["action"], int(cfg.eval.val_rows))
+
+
 def ensure_split(cfg, env_cfg, split: str, n: int) -> None:
     """Generate a missing dataset split (safe when concurrent jobs need the same one)."""
     from bimanual.dataset import dataset_dir
@@ -252,7 +271,8 @@ def hparam_record(cfg: DictConfig, budget: str) -> dict:
 
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
-             "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps")
+             "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
+             "validation")
 ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
 
 
@@ -293,6 +313,7 @@ def run(cfg: DictConfig) -> float:
     dataset = load_expert_data(cfg, env_cfg)
     train_demos = start_demos(cfg, env_cfg, dataset, "train")
     eval_demos = start_demos(cfg, env_cfg, dataset, cfg.eval.starts)
+    heldout = load_heldout(cfg, env_cfg, dataset)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{seed}"
@@ -346,6 +367,9 @@ def run(cfg: DictConfig) -> float:
             bar.end_eval(ev["wall_s"])
             ev["step"] = target
             ev["train_wall_s"] = train_wall  # training time spent to reach this policy
+            if heldout is not None:
+                ev["validation"] = validate(algo, heldout, k)
+                logger(ev["validation"], target)
             samples = ev.pop("samples", None)
             ev["eval_index"] = k
             best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)

@@ -121,14 +121,28 @@ class ACT(ChunkedImitator):
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr,
                                      weight_decay=cfg.weight_decay)
 
-    def loss(self, obs_w, chunk):
+    def terms(self, obs_w, chunk, eps):
+        """L1 of the chunk decoded from z = mu + sigma * eps, KL of the posterior to N(0, I),
+        and the loss L1 + kl_weight * KL."""
         obs_flat = obs_w.flatten(1)
         mu, logvar = self.model.encode(obs_flat, chunk)
-        z = mu + self.randn(mu.shape, self.gen) * (0.5 * logvar).exp()
-        pred = self.model.decode(obs_flat, z)
+        pred = self.model.decode(obs_flat, mu + eps * (0.5 * logvar).exp())
         l1 = (pred - chunk).abs().mean()
         kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
-        return l1 + self.cfg.kl_weight * kl
+        return {"loss": l1 + self.cfg.kl_weight * kl, "l1": l1, "kl": kl}
+
+    def loss(self, obs_w, chunk):
+        eps = self.randn((chunk.shape[0], self.model.latent), self.gen)
+        return self.terms(obs_w, chunk, eps)
+
+    def heldout_terms(self, obs_w, chunk, generator):
+        """The posterior mean (eps = 0); baseline: the L1 of the mean action's chunk (0 in
+        min-max units is not the mean, so it is taken explicitly)."""
+        out = {k: float(v) for k, v in self.terms(obs_w, chunk, torch.zeros(
+            chunk.shape[0], self.model.latent, device=chunk.device)).items()}
+        mean = self.act_norm(self.ctx.dataset.data["action"].float().mean(0).to(chunk.device))
+        out["baseline_loss"] = float((chunk - mean).abs().mean())
+        return out
 
     def predict(self, obs_w, noise=None):  # z = 0 at inference: nothing is drawn
         obs_flat = obs_w.flatten(1)

@@ -247,8 +247,8 @@ class DiffusionPolicy(ChunkedImitator):
         sched = dict(num_train_timesteps=cfg.diffusion_steps, beta_schedule=cfg.beta_schedule,
                      clip_sample=True, prediction_type="epsilon")
         self.noise_sched = DDPMScheduler(**sched)
-        self.infer_sched = (DDPMScheduler(**sched) if cfg.inference == "ddpm"
-                            else DDIMScheduler(**sched))
+        self.schedulers = {"ddpm": DDPMScheduler(**sched), "ddim": DDIMScheduler(**sched)}
+        self.infer_sched = self.schedulers[cfg.inference]
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         total = max(1, self.batches_per_epoch() * int(cfg.epochs))
         self.lr_sched = get_cosine_schedule_with_warmup(self.opt, cfg.warmup_steps, total)
@@ -260,7 +260,44 @@ class DiffusionPolicy(ChunkedImitator):
         noise = self.randn(chunk.shape, self.gen)
         t = torch.randint(0, self.cfg.diffusion_steps, (b,), generator=self.gen).to(self.device)
         noisy = self.noise_sched.add_noise(chunk, noise, t)
-        return nn.functional.mse_loss(self.model(noisy, t, obs_w.flatten(1)), noise)
+        return {"loss": nn.functional.mse_loss(self.model(noisy, t, obs_w.flatten(1)), noise)}
+
+    def heldout_terms(self, obs_w, chunk, generator):
+        """The EMA net's denoising MSE at a few fixed timesteps (`denoise_t<t>`; loss = their
+        mean); baseline: predicting no noise, MSE = E[eps^2]. Diagnostic: the action error of
+        DDPM (all steps) against DDIM (`inference_steps`) on the first rows."""
+        self.sync_ema()
+        T, cond = self.cfg.diffusion_steps, obs_w.flatten(1)
+        out, losses, base = {}, [], []
+        for t in sorted({0, T // 10, T // 2, T - 1}):
+            noise = self.randn(chunk.shape, generator)
+            tt = torch.full((len(chunk),), t, device=self.device)
+            noisy = self.noise_sched.add_noise(chunk, noise, tt)
+            losses.append(float(nn.functional.mse_loss(self.ema_model(noisy, tt, cond), noise)))
+            base.append(float(noise.pow(2).mean()))
+            out[f"denoise_t{t}"] = losses[-1]
+        out.update(loss=sum(losses) / len(losses), baseline_loss=sum(base) / len(base))
+        out.update(self.sampler_comparison(obs_w[:self.COMPARE_ROWS], chunk[:self.COMPARE_ROWS],
+                                           generator))
+        return out
+
+    COMPARE_ROWS = 32  # held-out windows on which DDPM and DDIM are compared
+
+    def sampler_comparison(self, obs_w, chunk, generator) -> dict:
+        from algorithms.common.validation import action_errors
+
+        cfg, out = self.cfg, {}
+        executed = slice(cfg.obs_horizon - 1, cfg.obs_horizon - 1 + cfg.action_horizon)
+        target = self.act_norm.inverse(chunk)[:, executed]
+        for kind, steps in (("ddpm", cfg.diffusion_steps), ("ddim", cfg.inference_steps)):
+            schedule = self._schedule(kind, steps)
+            noisy = sum(step[5] is not None for step in schedule)
+            noise = self.randn((len(chunk), 1 + noisy, *chunk.shape[1:]), generator)
+            with torch.inference_mode():
+                pred = self.act_norm.inverse(self.predict(obs_w, noise, kind, steps).float())
+            for key, v in action_errors(pred[:, executed], target).items():
+                out[f"{kind}_{key}"] = v
+        return out
 
     def after_update(self) -> None:
         self.lr_sched.step()
@@ -282,18 +319,21 @@ class DiffusionPolicy(ChunkedImitator):
         self.streams.check(n)
         return self.streams.normal_sequence(1 + noisy, self.cfg.pred_horizon, self.ctx.act_dim)
 
-    def predict(self, obs_w, noise=None):
+    def predict(self, obs_w, noise=None, kind: str | None = None, steps: int | None = None):
         """The denoising loop on the fast path: precomputed scheduler constants, FiLM
-        projections of up to `film_rows` (step, rollout) rows at once, channels-last U-Net."""
+        projections of up to `film_rows` (step, rollout) rows at once, channels-last U-Net.
+        `kind`, `steps`: another sampler than the run's (ddpm | ddim, with `noise` given)."""
         cond = obs_w.flatten(1)
         b = cond.shape[0]
-        steps = self._schedule()
+        schedule = self._schedule(kind, steps)
+        timesteps = self._timesteps[(kind or self.cfg.inference, steps or self._steps())]
         z = self.acting_noise(b) if noise is None else noise
         x, drawn = z[:, 0], 1
         chunk = max(1, self.film_rows // b)
+        steps = schedule
         for i0 in range(0, len(steps), chunk):
             part = steps[i0:i0 + chunk]
-            films = self.ema_model.films(self._timesteps[i0:i0 + chunk], cond)
+            films = self.ema_model.films(timesteps[i0:i0 + chunk], cond)
             for j, step in enumerate(part):
                 eps = self.ema_model.forward_cl(x, [f[j] for f in films])
                 noise = None
@@ -316,20 +356,25 @@ class DiffusionPolicy(ChunkedImitator):
             x = self.infer_sched.step(eps, t, x, generator=self.streams.gens).prev_sample
         return x
 
-    def _schedule(self) -> list[tuple]:
+    def _steps(self) -> int:
+        return self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
+
+    def _schedule(self, kind: str | None = None, steps: int | None = None) -> list[tuple]:
         """Per inference step: (t, sqrt(1 - abar_t), sqrt(abar_t), x0 coefficient, sample
         coefficient, noise std or None), as diffusers' DDPM / DDIM (eta = 0) step computes
-        them (same float32 scalar arithmetic), once per setting instead of every step."""
-        steps = self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
-        key = (self.cfg.inference, steps)
-        if getattr(self, "_schedule_key", None) == key:
-            return self._schedule_cache
-        sch = self.infer_sched
+        them (same float32 scalar arithmetic), once per setting instead of every step; also
+        the setting's timestep tensor on the device (`_timesteps`). Default: the run's."""
+        kind, steps = kind or self.cfg.inference, steps or self._steps()
+        key = (kind, steps)
+        cache = self.__dict__.setdefault("_schedule_cache", {})
+        if key in cache:
+            return cache[key]
+        sch = self.schedulers[kind]
         sch.set_timesteps(steps)
         out = []
         for t in sch.timesteps.tolist():
             ab_t = sch.alphas_cumprod[t]
-            if self.cfg.inference == "ddpm":
+            if kind == "ddpm":
                 prev = sch.previous_timestep(t)
                 prev = int(prev) if not torch.is_tensor(prev) else int(prev.item())
                 ab_prev = sch.alphas_cumprod[prev] if prev >= 0 else sch.one
@@ -347,8 +392,9 @@ class DiffusionPolicy(ChunkedImitator):
                 beta_t = 1 - ab_t
                 out.append((t, beta_t ** 0.5, ab_t ** 0.5, ab_prev ** 0.5, (1 - ab_prev) ** 0.5,
                             None, "ddim"))
-        self._schedule_key, self._schedule_cache = key, out
-        self._timesteps = torch.tensor([step[0] for step in out], device=self.device)
+        cache[key] = out
+        self.__dict__.setdefault("_timesteps", {})[key] = torch.tensor(
+            [step[0] for step in out], device=self.device)
         return out
 
     def _step(self, step: tuple, eps: torch.Tensor, x: torch.Tensor,

@@ -48,6 +48,7 @@ from algorithms.common.networks import ACTIVATIONS, GaussianPolicy, mlp
 from algorithms.common.normalizers import RunningNorm
 from algorithms.common.policy import ActingPolicy, in_blocks
 from algorithms.common.trpo import TRPO, TrustRegionRegressor
+from algorithms.common.validation import mean_action_nll
 from bimanual.seeding import Purpose, RolloutStreams
 
 
@@ -300,6 +301,7 @@ class GAIL(Algorithm):
         return {"train/kl": stats["kl"], "train/surrogate": stats["surrogate_after"],
                 "train/trpo_accepted": float(stats["accepted"]), "train/vf_mse": vf["mse_after"],
                 "train/reward_mean": float(r.mean()), "train/reward_min": info["reward_min"],
+                "train/log_std_mean": float(self.actor.net.log_std.mean()),
                 "train/unstable": float(unstable.sum()), **d}
 
     def fit_discriminator(self, obs: torch.Tensor, act: torch.Tensor) -> dict:
@@ -338,6 +340,17 @@ class GAIL(Algorithm):
             return mean
         streams.check(obs.shape[0])
         return mean + streams.step_normal(self.ctx.act_dim) * self.actor.net.log_std.exp()
+
+    def heldout(self, data, rows, streams, generator) -> dict:
+        """The policy's NLL of the expert's held-out actions, its mean action there, and the
+        discriminator's accuracy on those expert pairs (an expert pair scored D > 0)."""
+        obs = data["observation"][rows].float().to(self.device)
+        act = data["action"][rows].float().to(self.device)
+        return {"loss": float(self.actor.net.nll(self.actor.norm(obs), act)),
+                "baseline_loss": mean_action_nll(act, self.ctx.dataset.data["action"]),
+                "pred": self.actor.mean(obs), "target": act,
+                "disc_expert_acc": float((self.disc(obs, act) > 0).float().mean()),
+                "log_std_mean": float(self.actor.net.log_std.mean())}
 
     def policy(self) -> ActingPolicy:
         acting = ActingPolicy(lambda obs: self._act(obs, acting.streams), self.device)

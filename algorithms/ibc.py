@@ -415,6 +415,47 @@ class IBC(Algorithm):
         best = samples[torch.arange(n, device=samples.device), energy.argmin(1)]
         return self.act_norm.inverse(best)
 
+    RANK_SAMPLES = 64  # uniform actions the expert's energy is ranked among (held out)
+
+    def heldout(self, data, rows, streams, generator) -> dict:
+        """InfoNCE on held-out pairs (counter-examples from a training-length chain drawn on
+        `generator`), the Langevin argmin at the inference settings, and diagnostics: the
+        expert action's energy rank among `RANK_SAMPLES` uniform actions (`rank_median`,
+        `top1`: ranked first) and the inference chain's mean energy drop (`langevin_drop`)."""
+        cfg = self.cfg
+        obs_idx, _ = window_indices(data["episode"], cfg.obs_history, 1)
+        window = data["observation"].float()[obs_idx[rows]].to(self.device)
+        expert = data["action"][rows].float().to(self.device)
+        self.model.eval()
+        obs, a_star = self.features(window), self.act_norm(expert)
+        n, k = len(obs), cfg.counter_examples
+        shape = (n * k, self.ctx.act_dim)
+        init = uniform(shape, self.lo, self.hi, generator, self.device)
+        negatives = self.chain(obs, k, cfg.langevin_steps, init,
+                               generator_noise(generator, shape, self.device))
+        energy = self.model(obs.repeat_interleave(1 + k, 0),
+                            torch.cat([a_star.unsqueeze(1), negatives], 1).reshape(n * (1 + k), -1))
+        nce = nn.functional.cross_entropy(-energy.view(n, 1 + k) / cfg.temperature,
+                                          torch.zeros(n, dtype=torch.long, device=self.device))
+        m = self.RANK_SAMPLES
+        uni = uniform((n * m, self.ctx.act_dim), self.lo, self.hi, generator, self.device)
+        e_uni = self.model(obs.repeat_interleave(m, 0), uni).view(n, m)
+        e_star = self.model(obs, a_star)
+        rank = (e_uni < e_star.unsqueeze(1)).sum(1).float()
+        saved, self.streams = self.streams, streams
+        try:
+            init, chain = self.acting_draws(n)
+            flat_init, _ = self._flat_draws(init, chain)
+            e0 = self.model(obs.repeat_interleave(cfg.inference_samples, 0), flat_init)
+            pred = self.predict(window, init, chain)
+        finally:
+            self.streams = saved
+        e_end = self.model(obs, self.act_norm(pred))
+        return {"loss": float(nce), "baseline_loss": float(torch.log(torch.tensor(1.0 + k))),
+                "pred": pred, "target": expert, "rank_median": float(rank.median()),
+                "top1": float((rank == 0).float().mean()),
+                "langevin_drop": float(e0.mean() - e_end.mean())}
+
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         window = self.history(obs)
         return in_blocks(self.predict, self.ctx.policy_block, window, *self.acting_draws(len(obs)))

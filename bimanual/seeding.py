@@ -27,6 +27,7 @@ class Purpose(enum.IntEnum):
     NETWORK_INIT = 5     # torch's global generator while networks are built
     POLICY_SAMPLING = 6  # stochastic actions / diffusion noise during evaluation k
     MINIBATCH = 7        # minibatch order and training-time sampling
+    VALIDATION = 8       # stochastic acting and loss samples on held-out data at evaluation k
 
 
 def _flat(index: Iterable) -> list[int]:

@@ -27,7 +27,7 @@ data:
   originals: data/original
   generate_if_missing: true
   generate_n: 200      # episodes to generate when the dataset is missing (>= demos)
-  generate_n_val: 50   # validation episodes to generate when eval.starts=val needs them
+  generate_n_val: 50   # validation episodes to generate when eval.starts=val or eval.validation needs them
   workers: 2
   lock_timeout_s: 7200 # how long a job waits for another one generating the same dataset
 
@@ -36,6 +36,8 @@ eval:
   rollouts: 10         # per evaluation, stepped as one batch
   workers: 1           # processes that step the simulations (rollouts: a multiple of it; 1: this process)
   policy_block: 10     # rollouts per network call while acting: a fixed shape keeps rollout i the same for any batch size
+  validation: true     # at every evaluation: losses, action errors and diagnostics on held-out expert data (the val split)
+  val_rows: 64         # held-out transitions used (evenly spaced over the val split)
   starts: train        # train: original demos of the training split (the paper) | val: held out
   horizon: ${env.task.eval_horizon}
   train_horizon: ${env.task.train_horizon}   # horizon of training rollouts (DAgger)

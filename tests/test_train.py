@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bimanual import provenance
@@ -34,7 +35,12 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert res["device"] == "cpu" or res["device"].startswith("cuda")
     for e in res["evaluations"]:
         assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
-                          "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps"}
+                          "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
+                          "validation"}
+        v = e["validation"]  # held-out errors beside the mean-action baseline's, same units
+        for key in ("pos_err", "rot_err", "loss"):
+            assert np.isfinite(v[f"val/{key}"]) and np.isfinite(v[f"val/baseline_{key}"]), key
+        assert v["val/pos_err"] >= 0 and 0 <= v["val/rot_err"] <= np.pi
         assert 0.0 <= e["success_rate"] <= 1.0 and e["env_steps"] > 0
         assert 0 < e["train_wall_s"] <= res["train_wall_s"]
         assert 0 <= e["unstable_episodes"] <= res["rollouts"]

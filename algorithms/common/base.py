@@ -135,6 +135,14 @@ class Algorithm:
         `action` and has `reset(n, seed)` (see `algorithms.common.policy.ActingPolicy`)."""
         raise NotImplementedError
 
+    def heldout(self, data, rows: torch.Tensor, streams, generator: torch.Generator) -> dict:
+        """On held-out expert transitions `data[rows]` (`algorithms.common.validation`):
+        {"loss": its own loss there, "baseline_loss": that loss for the mean-action predictor,
+        "pred": the actions its acting policy would execute, "target": the expert's for them,
+        and its learning diagnostics}. Stochastic acting draws from `streams` (one per row),
+        anything else random from `generator`: never from the training streams."""
+        raise NotImplementedError
+
     def state_dict(self) -> dict:
         raise NotImplementedError
 

@@ -63,7 +63,13 @@ class ChunkedImitator(Algorithm):
                                       cfg.pred_horizon, self.temporal_ensemble, self.ensemble_k)
 
     # ------------------------------------------------------------------ to implement
-    def loss(self, obs_w: torch.Tensor, act_chunk: torch.Tensor) -> torch.Tensor:
+    def loss(self, obs_w: torch.Tensor, act_chunk: torch.Tensor) -> dict[str, torch.Tensor]:
+        """{"loss": what is minimised, and any terms of it to log}."""
+        raise NotImplementedError
+
+    def heldout_terms(self, obs_w: torch.Tensor, act_chunk: torch.Tensor,
+                      generator: torch.Generator) -> dict:
+        """The held-out loss (normalised windows): {"loss", "baseline_loss", diagnostics}."""
         raise NotImplementedError
 
     def predict(self, obs_w: torch.Tensor, noise: torch.Tensor | None = None) -> torch.Tensor:
@@ -87,21 +93,22 @@ class ChunkedImitator(Algorithm):
     def train_until(self, step: int) -> None:
         while self.step < step:
             self.model.train()
-            total, nb = 0.0, self.batches_per_epoch()
+            totals, nb = {}, self.batches_per_epoch()
             for b in range(nb):
                 batch = self.buffer.sample().to(self.device)
                 obs_w = self.obs_norm(batch["obs_window"])
                 chunk = self.act_norm(batch["action_chunk"])
                 with self.ctx.autocast():
-                    loss = self.loss(obs_w, chunk)
+                    terms = self.loss(obs_w, chunk)
                 self.opt.zero_grad(set_to_none=True)
-                loss.backward()
+                terms["loss"].backward()
                 self.opt.step()
                 self.after_update()
-                total += float(loss.detach())
+                for k, v in terms.items():  # summed on the device: read once per epoch
+                    totals[k] = totals.get(k, 0.0) + v.detach()
                 self.ctx.progress(self.step + (b + 1) / nb)
             self.step += 1
-            self.ctx.log({"train/loss": total / max(nb, 1)}, self.step)
+            self.ctx.log({f"train/{k}": float(v) / max(nb, 1) for k, v in totals.items()}, self.step)
 
     def randn(self, shape, generator: torch.Generator) -> torch.Tensor:
         """Standard normal samples drawn on the CPU generator, moved to the device."""
@@ -116,6 +123,25 @@ class ChunkedImitator(Algorithm):
             args = (obs_w,) if noise is None else (obs_w, noise)
             chunk = self.act_norm.inverse(in_blocks(self.predict, self.ctx.policy_block, *args).float())
         return chunk.clone()  # an ordinary tensor: callers may write into what they get
+
+    def heldout(self, data, rows, streams, generator) -> dict:
+        """Held-out windows: the loss terms, and the executed rows of the chunk the acting
+        path predicts (at its inference settings) against the expert's actions for them."""
+        cfg = self.cfg
+        obs_idx, act_idx = window_indices(data["episode"], cfg.obs_horizon, cfg.pred_horizon)
+        obs_w = data["observation"].float()[obs_idx[rows]].to(self.device)
+        chunk = data["action"].float()[act_idx[rows]].to(self.device)
+        self.model.eval()
+        out = self.heldout_terms(self.obs_norm(obs_w), self.act_norm(chunk), generator)
+        saved, self.streams = self.streams, streams
+        try:
+            with torch.inference_mode():
+                w = self.obs_norm(obs_w)
+                pred = self.act_norm.inverse(self.predict(w, self.acting_noise(len(w))).float())
+        finally:
+            self.streams = saved
+        executed = slice(cfg.obs_horizon - 1, cfg.obs_horizon - 1 + cfg.action_horizon)
+        return {**out, "pred": pred[:, executed].clone(), "target": chunk[:, executed]}
 
     def reset_episodes(self, n: int, streams: RolloutStreams) -> None:
         self.streams = streams

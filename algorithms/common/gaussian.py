@@ -16,6 +16,7 @@ from algorithms.common.base import Algorithm, AlgoConfig, AlgoConfigError
 from algorithms.common.networks import ACTIVATIONS, GaussianPolicy, add_elastic_net_grad_
 from algorithms.common.normalizers import MODES, Normalizer
 from algorithms.common.policy import ActingPolicy, in_blocks
+from algorithms.common.validation import mean_action_nll
 from bimanual.seeding import Purpose, RolloutStreams
 
 
@@ -65,6 +66,14 @@ class GaussianImitator(Algorithm):
             return mean
         streams.check(obs.shape[0])
         return mean + streams.step_normal(self.ctx.act_dim) * self.net.log_std.exp()
+
+    def heldout(self, data, rows, streams, generator) -> dict:
+        obs = data["observation"][rows].float().to(self.device)
+        act = data["action"][rows].float().to(self.device)
+        z = self.norm(obs)
+        return {"loss": float(self.net.nll(z, act)), "pred": self.net.act(z, True), "target": act,
+                "baseline_loss": mean_action_nll(act, self.ctx.dataset.data["action"]),
+                "log_std_mean": float(self.net.log_std.mean())}
 
     def policy(self) -> ActingPolicy:
         acting = ActingPolicy(lambda obs: self.sample_action(obs, acting.streams), self.device)
