@@ -1,6 +1,11 @@
-"""The paper's phase 2 (ref §7): read a hyperparameter study back, group its trials by identical
-parameters, score each set by mean - SEM of its returns (a set tried once has SEM 0 and says
-so), print the top sets and write the best one as a config usable as an override.
+"""The paper's phase 2: read a hyperparameter study back, group its trials by identical
+parameters, score each set by a lower bound on its mean return, print the top sets and write
+the best one as a config usable as an override.
+
+Score = mean - s / sqrt(n), with one noise level s for every set: the pooled within-set sample
+std of all sets tried more than once (the std of all trials when none was). A set's own SEM
+would be 0 for a set tried once, so one lucky trial would beat a replicated set with a higher
+mean; with the common s a single trial pays the full s, a set of four half of it.
 
     python -m sweeps.hp_analysis study=bc_zero_noise [storage=sqlite:///...] [top=30]
     python train.py tuned=bc_zero_noise            # train with the best set it wrote
@@ -28,6 +33,7 @@ class ParameterSet:
     params: dict           # as searched (widths as `<key>.layers` / `<key>.units`)
     returns: list[float]   # objective of every completed trial with these values
     trials: list[int]
+    noise: float = 0.0     # the study's common per-trial std s (`group_trials` sets it)
 
     @property
     def mean(self) -> float:
@@ -35,12 +41,23 @@ class ParameterSet:
 
     @property
     def sem(self) -> float:
-        n = len(self.returns)
-        return float(np.std(self.returns, ddof=1) / math.sqrt(n)) if n > 1 else 0.0
+        """s / sqrt(n) with the study's common s (see the module docstring)."""
+        return self.noise / math.sqrt(len(self.returns))
 
     @property
     def score(self) -> float:
         return self.mean - self.sem
+
+
+def common_noise(sets: list[ParameterSet]) -> float:
+    """The pooled within-set sample std of the sets with n > 1; with none, the sample std of
+    all trials (0 for a single trial)."""
+    repeated = [np.asarray(g.returns) for g in sets if len(g.returns) > 1]
+    if repeated:
+        ss = sum(float(((r - r.mean()) ** 2).sum()) for r in repeated)
+        return math.sqrt(ss / sum(len(r) - 1 for r in repeated))
+    every = [v for g in sets for v in g.returns]
+    return float(np.std(every, ddof=1)) if len(every) > 1 else 0.0
 
 
 def group_trials(trials) -> list[ParameterSet]:
@@ -51,7 +68,11 @@ def group_trials(trials) -> list[ParameterSet]:
         group = groups.setdefault(key, ParameterSet(dict(t.params), [], []))
         group.returns.append(float(t.value))
         group.trials.append(t.number)
-    return sorted(groups.values(), key=lambda g: g.score, reverse=True)
+    sets = list(groups.values())
+    s = common_noise(sets)
+    for g in sets:
+        g.noise = s
+    return sorted(sets, key=lambda g: g.score, reverse=True)
 
 
 def as_config(params: dict) -> dict:
@@ -84,7 +105,7 @@ def table(sets: list[ParameterSet], top: int) -> str:
 def write_tuned(path: Path, study: str, best: ParameterSet, n_complete: int) -> None:
     body = OmegaConf.to_yaml(OmegaConf.create(as_config(best.params)))
     text = (f"# @package algo\n# Best parameter set of study {study} (sweeps.hp_analysis): score "
-            f"{best.score:.3f} = mean {best.mean:.3f} - SEM {best.sem:.3f} over "
+            f"{best.score:.3f} = mean {best.mean:.3f} - s / sqrt(n) {best.sem:.3f} over "
             f"{len(best.returns)} trial(s) {best.trials} of {n_complete} completed.\n"
             f"# Use: python train.py algo=<its algorithm> tuned={path.stem}"
             f"{'' if path.parent.name == 'tuned' else ' (once the file is in conf/tuned/)'}\n{body}")
@@ -102,7 +123,8 @@ def analyse(cfg: DictConfig) -> ParameterSet:
                                f"`python train.py -m hparams_search=<algo>` first")
     sets = group_trials(trials)
     print(f"study {cfg.study}: {len(trials)} completed trials, {len(sets)} distinct parameter sets "
-          f"(score = mean - SEM of the best evaluation return; SEM 0 when n = 1)")
+          f"(score = mean - s / sqrt(n) of the best evaluation return, s the pooled "
+          f"within-set std)")
     print(table(sets, int(cfg.top)))
     out = Path(cfg.out or f"conf/tuned/{cfg.study}.yaml")
     write_tuned(out, cfg.study, sets[0], len(trials))

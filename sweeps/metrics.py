@@ -199,17 +199,22 @@ def subsample(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
 def standardised_wasserstein(policy: np.ndarray, expert: np.ndarray, samples: int,
                              seed: int, columns: slice = slice(None)) -> tuple[float, int, int]:
     """W1 between a policy's and the expert's state-action pairs (rows = [observation,
-    action]) on features standardised with the expert's statistics (mean and population std
-    of all its pairs; a feature with no spread is only centred), on at most `samples` pairs
-    from each side (generators seeded with [seed, 0] for the policy and [seed, 1] for the
-    expert, so every policy is compared with the same expert sample). `columns`: the features
+    action]) on at most `samples` pairs from each side (generators seeded with [seed, 0] for
+    the policy and [seed, 1] for the expert, so every policy meets the same expert sample),
+    each feature divided by its pooled std: the population std of the two samples together.
+
+    Why pooled: the expert's own std is near zero on features it hardly varies (its 6-D
+    rotation actions), so dividing by it let a sampling policy's small noise there dominate
+    the distance (W1 in the thousands). With the pooled std a feature's two means lie at
+    most 2 pooled stds apart (equal sample sizes), so no single feature can blow the distance
+    up; a feature with no spread on either side is only centred. `columns`: the features
     compared (e.g. the observation part only; the same rows are drawn). Returns (W1, policy
     pairs, expert pairs used)."""
     policy, expert = policy[:, columns], expert[:, columns]
-    mean = expert.mean(axis=0)
-    std = expert.std(axis=0)
-    std = np.where(std < STD_FLOOR, 1.0, std)
     # separate streams: every policy of a report meets the same expert subsample
-    xs = (subsample(policy, samples, np.random.default_rng([seed, 0])) - mean) / std
-    xt = (subsample(expert, samples, np.random.default_rng([seed, 1])) - mean) / std
-    return wasserstein(xs, xt), len(xs), len(xt)
+    xs = subsample(policy, samples, np.random.default_rng([seed, 0]))
+    xt = subsample(expert, samples, np.random.default_rng([seed, 1]))
+    both = np.concatenate([xs, xt])
+    mean, std = both.mean(axis=0), both.std(axis=0)
+    std = np.where(std < STD_FLOOR, 1.0, std)
+    return wasserstein((xs - mean) / std, (xt - mean) / std), len(xs), len(xt)

@@ -423,13 +423,13 @@ def wasserstein_grid(t: WassersteinTable, s: Settings) -> "Grid":
 def wasserstein_caption(t: WassersteinTable, s: Settings) -> str:
     return (f"Wasserstein distance (W1), budget={t.budget}, {t.env}, {t.demos} demos: each best "
             f"policy's state-action pairs [36-D observation, 18-D action] against the first "
-            f"{t.demos} expert episodes'; features standardised with the expert's mean and std; "
+            f"{t.demos} expert episodes'; each feature divided by its pooled std (policy and expert "
+            f"samples together, so a feature the expert keeps near-constant cannot dominate); "
             f"up to {s.w_samples} pairs per side drawn uniformly (seed {s.seed}), uniform "
             f"weights, exact OT (POT ot.emd2, ot.dist metric='euclidean'). Chunked policies "
             f"contribute one pair per chunk: the newest observation with the first executed "
             f"action. Mean ± 1 SE over seeds. The observation-only W1 (same rows) separates the state "
-            f"distribution from the action noise of sampling policies: the expert's near-constant "
-            f"action features (small std) weigh heavily once standardised.")
+            f"distribution from the actions.")
 
 
 # ------------------------------------------------------------------- learning curves

@@ -1,6 +1,7 @@
 """Hyperparameter search end to end: an Optuna study through `train.py -m hparams_search=...`
 on sqlite, its continuation, a killed sweep's trial failed and retried, the analysis, bad input."""
 import json
+import math
 import signal
 import sqlite3
 import subprocess
@@ -127,15 +128,27 @@ def test_search_space_grammar():
         parse_space({"algo.hidden": "choice([1,2],[3])"}, {}, [], parser)
 
 
-def test_mean_minus_sem_ranks_repeated_sets():
+def test_one_lucky_trial_does_not_beat_a_replicated_set():
     class T:
         def __init__(self, n, params, value):
             self.number, self.params, self.value = n, params, value
     a, b = {"algo.lr": 1e-4}, {"algo.lr": 5e-4}
-    sets = hp_analysis.group_trials([T(0, a, 10.0), T(1, a, 14.0), T(2, b, 11.0)])
-    # a: mean 12, SEM = std([10, 14], ddof=1) / sqrt(2) = 2.828 / 1.414 = 2 -> score 10
-    assert sets[0].params == b and sets[0].score == 11.0
-    assert sets[1].mean == 12.0 and sets[1].sem == pytest.approx(2.0) and sets[1].score == 10.0
+    # a: four trials, mean 12; b: one trial at 12.5. Its own SEM (0 for n = 1) would rank b
+    # first (12.5 against 12 - 0.82); the common s = std(a) = sqrt(8/3) makes it pay s in full
+    trials = [T(0, a, 10.0), T(1, a, 14.0), T(2, a, 12.0), T(3, a, 12.0), T(4, b, 12.5)]
+    sets = hp_analysis.group_trials(trials)
+    s = math.sqrt(8 / 3)
+    assert all(g.noise == pytest.approx(s) for g in sets)
+    assert sets[0].params == a and sets[0].score == pytest.approx(12.0 - s / 2)
+    assert sets[1].params == b and sets[1].score == pytest.approx(12.5 - s)
+    assert sets[1].sem == pytest.approx(s)
+    # two replicated sets pool their squared deviations: (4 + 4) + (1 + 1) over 3 + 1 dof
+    more = hp_analysis.group_trials(trials[:4] + [T(5, b, 5.0), T(6, b, 7.0)])
+    assert more[0].noise == pytest.approx(math.sqrt(10 / 4))
+    # none repeated: the std of all trials
+    assert hp_analysis.common_noise([hp_analysis.ParameterSet({}, [3.0], [0]),
+                                     hp_analysis.ParameterSet({}, [5.0], [1])]) == \
+        pytest.approx(math.sqrt(2.0))
     assert hp_analysis.as_config({"algo.lr": 1e-4, "algo.hidden.layers": 2,
                                   "algo.hidden.units": 256}) == {"lr": 1e-4, "hidden": [256, 256]}
 

@@ -209,13 +209,28 @@ def test_wasserstein_on_known_point_sets():
     pts = np.array([[0.0, 0.0], [10.0, 0.0]])
     assert metrics.wasserstein(pts, pts + [3.0, 4.0]) == pytest.approx(5.0)  # not 25: Euclidean
     assert metrics.wasserstein([[0.0]], [[1.0], [3.0]]) == pytest.approx(2.0)  # 0.5*1 + 0.5*3
-    expert = np.array([[-1.0], [1.0]])  # mean 0, std 1
+    expert = np.array([[-1.0], [1.0]])
+    # pooled: {-1, 1, 1, 3} has std sqrt(2); raw W1 2 -> 2 / sqrt(2)
     w, n_p, n_e = metrics.standardised_wasserstein(np.array([[1.0], [3.0]]), expert, 100, 0)
-    assert (w, n_p, n_e) == (pytest.approx(2.0), 2, 2)
+    assert (w, n_p, n_e) == (pytest.approx(math.sqrt(2.0)), 2, 2)
     w10, _, _ = metrics.standardised_wasserstein(np.array([[10.0], [30.0]]), 10 * expert, 100, 0)
-    assert w10 == pytest.approx(2.0)  # units do not matter after standardising
+    assert w10 == pytest.approx(math.sqrt(2.0))  # units do not matter after standardising
     big = np.arange(50.0).reshape(-1, 1)
     assert metrics.standardised_wasserstein(big, big, 10, 0)[1:] == (10, 10)
+
+
+def test_a_feature_the_expert_keeps_near_constant_cannot_dominate_the_distance():
+    """The expert's second feature varies by 1e-6 (a rotation action); the policy's by 0.05
+    (its sampling noise). Scaled by the expert's std that feature alone gave W1 ~ 5e4; by the
+    pooled std each feature's means lie at most 2 apart, so W1 stays of order one."""
+    rng = np.random.default_rng(0)
+    expert = np.column_stack([rng.normal(0, 1, 200), 1.0 + rng.normal(0, 1e-6, 200)])
+    policy = np.column_stack([rng.normal(0.5, 1, 200), 1.0 + rng.normal(0, 0.05, 200)])
+    w, _, _ = metrics.standardised_wasserstein(policy, expert, 200, 0)
+    w_obs, _, _ = metrics.standardised_wasserstein(policy, expert, 200, 0, columns=slice(0, 1))
+    expert_scaled = metrics.wasserstein(policy / expert.std(0), expert / expert.std(0))
+    assert expert_scaled > 1e4  # the old rule
+    assert w_obs < w < 2.5  # the near-constant feature adds a bounded amount
 
 
 def test_chunked_samples_pair_the_newest_observation_with_the_first_executed_action():
