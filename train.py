@@ -272,7 +272,7 @@ def hparam_record(cfg: DictConfig, budget: str) -> dict:
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
              "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-             "validation")
+             "training", "validation")
 ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
 
 
@@ -318,6 +318,11 @@ def run(cfg: DictConfig) -> float:
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{seed}"
     logger = Loggers(cfg, run_dir, name)
+    last_training: dict = {}  # the algorithm's latest logged metrics, kept with each evaluation
+
+    def log_training(metrics: dict, step: int) -> None:
+        last_training.update({k: float(v) for k, v in metrics.items()})
+        logger(metrics, step)
 
     def env_factory(num_envs: int, expert_labels: bool = False):
         return functools.partial(make_env, env_cfg, num_envs=num_envs,
@@ -328,7 +333,7 @@ def run(cfg: DictConfig) -> float:
                         demos=eval_demos, progress=False, workers=int(cfg.eval.workers))
     bar = None
     ctx = base.Context(dataset=dataset, obs_dim=eval_env.observation_spec["observation"].shape[-1],
-                       act_dim=eval_env.action_spec.shape[-1], seed=seed, log=logger,
+                       act_dim=eval_env.action_spec.shape[-1], seed=seed, log=log_training,
                        progress=lambda step: bar.train(step), env_factory=env_factory,
                        train_horizon=int(cfg.eval.train_horizon), device=device,
                        precision=str(cfg.precision), policy_block=int(cfg.eval.policy_block))
@@ -367,6 +372,7 @@ def run(cfg: DictConfig) -> float:
             bar.end_eval(ev["wall_s"])
             ev["step"] = target
             ev["train_wall_s"] = train_wall  # training time spent to reach this policy
+            ev["training"] = dict(last_training)  # e.g. GAIL's discriminator and TRPO records
             if heldout is not None:
                 ev["validation"] = validate(algo, heldout, k)
                 logger(ev["validation"], target)

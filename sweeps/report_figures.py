@@ -174,3 +174,69 @@ def loss_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
     fig.suptitle(f"Training loss (CSV logs), mean over seeds, budget={budget}")
     fig.tight_layout()
     return save(fig, stem, formats)
+
+
+def heldout_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
+    """Held-out action error against training progress: one column per algorithm, position
+    (m/s) above rotation (rad), each with the mean-action baseline dashed."""
+    series = [sr for sr in sorted(curves, key=series_sort_key) if "val/pos_err" in curves[sr]]
+    fig, axes = plt.subplots(2, max(1, len(series)), figsize=(3.2 * max(1, len(series)), 5.2),
+                             squeeze=False)
+    for j, sr in enumerate(series):
+        c = curves[sr]
+        for i, (part, unit) in enumerate((("pos", "m/s"), ("rot", "rad"))):
+            ax = axes[i][j]
+            x, y, n = c[f"val/{part}_err"]
+            ax.plot(x, y, "-o", ms=3, color=colour(sr[0]), label="policy")
+            bx, by, _ = c[f"val/baseline_{part}_err"]
+            ax.plot(bx, by, "--", color="grey", label="mean action")
+            ax.set_ylim(bottom=0)
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.set_title(f"{series_label(sr)} (n={n})", fontsize=9)
+            else:
+                ax.set_xlabel("training progress (fraction of steps)")
+            if j == 0:
+                ax.set_ylabel(f"held-out {'velocity' if part == 'pos' else 'rotation'} error ({unit})")
+                ax.legend(fontsize=7, frameon=False)
+    fig.suptitle(f"Held-out action error of the executed action, mean over seeds, budget={budget}")
+    fig.tight_layout()
+    return save(fig, stem, formats)
+
+
+# what each algorithm's diagnostics panel shows (keys its evaluations record), in order
+DIAGNOSTICS = {
+    "gail": ["train/disc_expert_acc", "train/disc_policy_acc", "val/disc_expert_acc",
+             "train/log_std_mean", "train/kl", "train/trpo_accepted", "train/reward_mean"],
+    "ibc": ["val/rank_median", "val/top1", "val/langevin_drop", "val/loss", "train/nce"],
+    "diffusion": ["val/denoise_t0", "val/denoise_t10", "val/denoise_t50", "val/denoise_t99",
+                  "val/ddpm_pos_err", "val/ddim_pos_err", "val/ddpm_rot_err", "val/ddim_rot_err"],
+    "act": ["val/l1", "val/kl", "train/l1", "train/kl"],
+    "bc": ["val/loss", "val/baseline_loss", "val/log_std_mean", "train/nll"],
+    "dagger": ["val/loss", "val/baseline_loss", "val/log_std_mean", "train/nll"],
+}
+
+
+def diagnostics_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
+    """Each algorithm's learning diagnostics (`DIAGNOSTICS`) at its evaluations: one row per
+    algorithm, one small panel per quantity (their units differ)."""
+    rows = [(sr, [k for k in DIAGNOSTICS.get(sr[0], []) if k in curves[sr]])
+            for sr in sorted(curves, key=series_sort_key)]
+    rows = [(sr, keys) for sr, keys in rows if keys]
+    cols = max((len(keys) for _, keys in rows), default=1)
+    fig, axes = plt.subplots(max(1, len(rows)), cols, figsize=(2.6 * cols, 2.2 * max(1, len(rows))),
+                             squeeze=False)
+    for ax in axes.flat:
+        ax.set_visible(False)
+    for i, (sr, keys) in enumerate(rows):
+        for j, key in enumerate(keys):
+            ax = axes[i][j]
+            ax.set_visible(True)
+            x, y, n = curves[sr][key]
+            ax.plot(x, y, "-o", ms=3, color=colour(sr[0]))
+            ax.set_title(f"{series_label(sr)}: {key}", fontsize=7)
+            ax.tick_params(labelsize=6)
+            ax.grid(alpha=0.3)
+    fig.suptitle(f"Learning diagnostics at each evaluation, mean over seeds, budget={budget}")
+    fig.tight_layout()
+    return save(fig, stem, formats)

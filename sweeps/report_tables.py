@@ -456,6 +456,34 @@ def learning_curves(runs: list[Run]) -> dict:
     return dict(out)
 
 
+def record_curves(runs: list[Run]) -> dict:
+    """series -> key -> (x, mean over seeds, n) of every number each evaluation records beside
+    its return: the held-out validation (`val/...`) and the latest training metrics
+    (`train/...`); x = the evaluation's step as a fraction of the run's last step."""
+    train = [r for r in runs if r.kind == "training"]
+    groups = defaultdict(list)
+    for r in train:
+        groups[r.series].append(r)
+    out = {}
+    for sr, rs in groups.items():
+        per_key = defaultdict(lambda: defaultdict(list))  # key -> eval index -> values
+        xs = defaultdict(list)
+        for r in rs:
+            last = max(r.evaluations[-1]["step"], 1)
+            for k, e in enumerate(r.evaluations):
+                xs[k].append(e["step"] / last)
+                for part in ("validation", "training"):
+                    for key, v in (e.get(part) or {}).items():
+                        if v is not None and math.isfinite(v):
+                            per_key[key][k].append(float(v))
+        if per_key:
+            out[sr] = {key: (np.array([np.mean(xs[k]) for k in sorted(vals)]),
+                             np.array([np.mean(vals[k]) for k in sorted(vals)]),
+                             max(len(v) for v in vals.values()))
+                       for key, vals in sorted(per_key.items())}
+    return out
+
+
 def loss_curves(runs: list[Run]) -> dict:
     """series -> (env, demos) -> (log key, x = step / last evaluation step, mean over seeds,
     n) of the training loss logs (CSV logger), over the steps all the cell's runs logged."""

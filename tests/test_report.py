@@ -18,7 +18,8 @@ from sweeps.runs import chunk_rows, find_runs, variant_of
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, WANDB_MODE="disabled", MUJOCO_GL="egl")
-FIGURES = ("spider", "wasserstein", "learning_return", "learning_success", "training_loss")
+FIGURES = ("spider", "wasserstein", "learning_return", "learning_success", "training_loss", "heldout",
+           "diagnostics")
 
 
 def report(*args, timeout=300):
@@ -111,6 +112,12 @@ def test_figures_exist_and_the_page_references_every_file(made):
         assert f"'{rel}'" in page, rel
         assert f"({rel})" in md, rel
     assert "How the numbers are made" in page and "How the numbers are made" in md
+    # the held-out panel's numbers: the policy's and the baseline's errors at each evaluation
+    rec = read_csv(out / "tables" / "records_smoke.csv")
+    keys = {r["key"] for r in rec if r["algorithm"] == "bc"}
+    assert {"val/pos_err", "val/rot_err", "val/baseline_pos_err", "val/baseline_rot_err",
+            "val/loss", "train/nll"} <= keys
+    assert all(r["n"] == "2" for r in rec)  # both seeds
 
 
 def test_policy_video_strips_are_shown_in_rollout_order_beside_their_mp4s(runs, made, tmp_path):

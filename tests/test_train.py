@@ -36,7 +36,8 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     for e in res["evaluations"]:
         assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
                           "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-                          "validation"}
+                          "training", "validation"}
+        assert e["training"] and all(k.startswith("train/") for k in e["training"])
         v = e["validation"]  # held-out errors beside the mean-action baseline's, same units
         for key in ("pos_err", "rot_err", "loss"):
             assert np.isfinite(v[f"val/{key}"]) and np.isfinite(v[f"val/baseline_{key}"]), key
