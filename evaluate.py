@@ -31,6 +31,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
+from algorithms.common.numerics import configure, device_difference, device_record  # noqa: E402
 from bimanual import provenance  # noqa: E402
 from train import (EVAL_STARTS, ConfigError, check_eval_workers, describe, load_expert_data,  # noqa: E402
                    resolve_device, start_demos)
@@ -65,16 +66,37 @@ def load_run(run_dir: Path, ckpt: str):
     return run_cfg, ckpt_path, state["acting" if ckpt == "best" else "algo"], stored
 
 
-def restore_policy(run_dir: Path, ckpt: str = "best", device: str = "cpu"):
+def why_not(stored: dict, code: dict, computed_on: dict) -> list[str]:
+    """Why a stored evaluation was not made again here: another device or kernel library,
+    another code or library version, or (neither) a bug to report."""
+    device = device_difference(stored.get("device"), computed_on)
+    if device:
+        return device + provenance.differences(stored.get("code"), code)
+    return provenance.why_not_reproduced(stored.get("code"), code)
+
+
+def run_device(stored: dict) -> str:
+    """The device a stored evaluation ran on (`cuda` or `cpu`), or the CPU where this machine
+    has no CUDA (the re-evaluation then says why it may differ)."""
+    kind = (stored.get("device") or {}).get("type", "cpu")
+    if kind == "cuda" and not torch.cuda.is_available():
+        print("note: the run was evaluated on CUDA; this machine has none, so this runs on the CPU",
+              file=sys.stderr)
+        return "cpu"
+    return kind
+
+
+def restore_policy(run_dir: Path, ckpt: str = "best", device: str | None = None):
     """The one way to get a trained policy back (evaluation, videos, analyses): the
     algorithm rebuilt from the run's config with the checkpoint's acting state loaded.
     Returns (algorithm, run config, the training env config, dataset, stored evaluation)."""
     from bimanual.config import validate_env_config
 
     run_cfg, ckpt_path, acting, stored = load_run(run_dir, ckpt)
-    dev = resolve_device(device)
+    dev = resolve_device(run_device(stored) if device in (None, "None") else device)
     if dev.type == "cpu":
         torch.set_num_threads(int(run_cfg.threads))
+    configure(dev, str(run_cfg.get("precision", "32")))
     train_env_cfg = validate_env_config(run_cfg.env)
     dataset = load_expert_data(run_cfg, train_env_cfg)  # what the algorithm was built on
     data = dataset.data
@@ -102,7 +124,7 @@ def evaluate(cfg: DictConfig) -> dict:
     if cfg.eval.starts is not None and str(cfg.eval.starts) not in EVAL_STARTS:
         raise ConfigError(f"eval.starts={cfg.eval.starts!r}; valid: {', '.join(EVAL_STARTS)}")
     algo, run_cfg, train_env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt),
-                                                                   str(cfg.device))
+                                                                   cfg.device)
     starts = str(cfg.eval.starts or run_cfg.eval.starts)
     eval_env_cfg = train_env_cfg if cfg.env is None else load_env_config(str(cfg.env))
     demos = start_demos(run_cfg, train_env_cfg, dataset, starts)  # shared by all noise levels
@@ -133,12 +155,13 @@ def evaluate(cfg: DictConfig) -> dict:
                                                                    "code")},
               "same_settings_as_stored": same}
     result["code"] = provenance.code_version()
+    result["device_record"] = device_record(device)
     if same:
         result["compared_rollouts"] = kept
         result["reproduces_stored"] = (ev["returns"][:kept] == stored_returns[:kept]
                                        and ev["lengths"][:kept] == stored_lengths[:kept])
         if not result["reproduces_stored"]:
-            result["why_not"] = provenance.why_not_reproduced(stored.get("code"), result["code"])
+            result["why_not"] = why_not(stored, result["code"], result["device_record"])
     name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts}_r{rollouts}_s{seed}"
     out = run_dir / "eval" / f"{name}.json"
     out.parent.mkdir(exist_ok=True)

@@ -43,6 +43,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from algorithms.common import base, checkpoint  # noqa: E402
 from algorithms.common.evaluation import evaluation_steps, scheduled_evaluation  # noqa: E402
 from algorithms.common.progress import RunProgress  # noqa: E402
+from algorithms.common.numerics import PRECISIONS, configure, device_record  # noqa: E402
 from algorithms.common.validation import validate  # noqa: E402
 from bimanual import provenance, seeding  # noqa: E402
 from bimanual.seeding import Purpose  # noqa: E402
@@ -76,7 +77,6 @@ class ConfigError(ValueError):
 
 
 DEVICES = "auto | cpu | cuda | cuda:N"
-PRECISIONS = ("32", "bf16")
 
 
 def check_eval_workers(rollouts: int, workers: int) -> None:
@@ -272,7 +272,7 @@ def hparam_record(cfg: DictConfig, budget: str) -> dict:
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
              "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-             "training", "validation")
+             "training", "validation", "device")
 ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
 
 
@@ -307,6 +307,8 @@ def run(cfg: DictConfig) -> float:
     device = resolve_device(str(cfg.device))
     if device.type == "cpu":
         torch.set_num_threads(int(cfg.threads))
+    numerics = configure(device, str(cfg.precision))
+    computed_on = device_record(device)
     seed = int(cfg.seed)
     np.random.seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT) % 2**32)
     env_cfg = validate_env_config(cfg.env)
@@ -373,6 +375,7 @@ def run(cfg: DictConfig) -> float:
             ev["step"] = target
             ev["train_wall_s"] = train_wall  # training time spent to reach this policy
             ev["training"] = dict(last_training)  # e.g. GAIL's discriminator and TRPO records
+            ev["device"] = computed_on
             if heldout is not None:
                 ev["validation"] = validate(algo, heldout, k)
                 logger(ev["validation"], target)
@@ -404,7 +407,8 @@ def run(cfg: DictConfig) -> float:
     results = {
         "algorithm": cfg.algo.name, "env": env_cfg.name, "demos": int(cfg.demos),
         "seed": seed, "budget": budget, "eval_starts": str(cfg.eval.starts),
-        "device": str(device), "precision": str(cfg.precision),
+        "device": str(device), "precision": str(cfg.precision), "numerics": numerics,
+        "device_record": computed_on,
         "evaluations": [describe(e) for e in evaluations],
         "best": describe(best, per_rollout=True), "train_wall_s": train_wall,
         "rollouts": int(cfg.eval.rollouts), "horizon": int(cfg.eval.horizon),

@@ -28,7 +28,8 @@ from omegaconf import DictConfig  # noqa: E402
 from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
 from bimanual import provenance  # noqa: E402
 from bimanual.video import frame_strip, write_png, write_video  # noqa: E402
-from evaluate import restore_policy  # noqa: E402
+from algorithms.common.numerics import device_record  # noqa: E402
+from evaluate import restore_policy, why_not  # noqa: E402
 from train import ConfigError, start_demos  # noqa: E402
 
 
@@ -48,7 +49,7 @@ def record_run(cfg: DictConfig) -> list[dict]:
 
     check_settings(cfg)
     run_dir = Path(str(cfg.run))
-    algo, run_cfg, env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt), str(cfg.device))
+    algo, run_cfg, env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt), cfg.device)
     n, every = int(cfg.rollouts), int(cfg.every)
     demos = start_demos(run_cfg, env_cfg, dataset, str(run_cfg.eval.starts))
     horizon = int(cfg.max_steps or run_cfg.eval.horizon)
@@ -87,7 +88,7 @@ def record_run(cfg: DictConfig) -> list[dict]:
             [w["return"] for w in written[:kept]] != stored_returns[:kept]:
         print(f"note: these rollouts differ from the stored evaluation's first {kept} (returns "
               f"{', '.join(f'{r:.2f}' for r in stored_returns[:kept])}): "
-              + "; ".join(provenance.why_not_reproduced(stored.get("code"))))
+              + "; ".join(why_not(stored, provenance.code_version(), device_record(algo.device))))
     return written
 
 

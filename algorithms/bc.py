@@ -49,6 +49,6 @@ class BC(GaussianImitator):
                 self.step += 1
                 self.ctx.progress(self.step)
                 if self.step % cfg.log_every == 0:
-                    penalty = float(elastic_net(self.net, cfg.l1, cfg.l2))
+                    nll, penalty = float(nll), float(elastic_net(self.net, cfg.l1, cfg.l2))
                     self.ctx.log({"train/nll": nll, "train/loss": nll + penalty,
                                   "train/log_std": float(self.net.log_std.detach().mean())}, self.step)

@@ -194,7 +194,7 @@ class DAgger(GaussianImitator):
                 last = self.update(batch["observation"], batch["expert_action"])
                 updates += 1
                 self.ctx.progress(self.step + 0.5 + 0.5 * updates / total)
-        return last
+        return float(last)
 
     def train_until(self, step: int) -> None:
         self._ensure_buffer()

@@ -252,7 +252,8 @@ class DiffusionPolicy(ChunkedImitator):
         self.opt = torch.optim.AdamW(self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         total = max(1, self.batches_per_epoch() * int(cfg.epochs))
         self.lr_sched = get_cosine_schedule_with_warmup(self.opt, cfg.warmup_steps, total)
-        self.ema = EMAModel(self.model.parameters(), decay=cfg.ema_decay)
+        # foreach: one fused update over all parameters instead of a Python loop over them
+        self.ema = EMAModel(self.model.parameters(), decay=cfg.ema_decay, foreach=True)
         self.ema_model = copy.deepcopy(self.model).requires_grad_(False)
 
     def loss(self, obs_w, chunk):

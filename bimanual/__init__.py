@@ -49,6 +49,10 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
         steps = horizon
     else:
         raise ValueError(f"horizon must be 'eval', 'train' or a positive int; got {horizon!r}")
+    if torch.device(device).type != "cpu":
+        raise ValueError(f"device={device!r}: the simulation runs on the CPU (device='cpu'); a "
+                         f"policy on a GPU moves each observation there itself "
+                         f"(algorithms.common.policy.ActingPolicy)")
     if demos is None:
         demos = default_start_demos(cfg, progress=progress)
     elif not isinstance(demos, (list, tuple)):

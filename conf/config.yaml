@@ -16,7 +16,7 @@ demos: 200        # expert episodes to train on: the first N of the dataset (50/
 seed: 0
 threads: 1        # torch CPU threads per run (CPU only)
 device: auto      # auto (CUDA when available) | cpu | cuda | cuda:N; the simulation stays on CPU
-precision: "32"   # 32 | bf16 (autocast in ACT/Diffusion training)
+precision: "32"   # 32 (fp32, TF32 off) | tf32 (TF32 matmuls/convs on CUDA) | bf16 (autocast in ACT/Diffusion training)
 progress: true    # one progress bar for the whole run, with its ETA
 run_tag: ""       # optional label; part of the run directory
 study: null       # set by hparams_search=<algo>: the Optuna study this run is a trial of

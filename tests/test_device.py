@@ -50,3 +50,47 @@ def test_trained_on_gpu_acts_the_same_on_cpu(name, cfg):
     obs = np.random.default_rng(0).normal(size=(4, 36))
     assert np.allclose(repeated_actions(gpu, obs, 4, seed=1), repeated_actions(cpu, obs, 4, seed=1),
                        atol=1e-4)
+
+
+# ------------------------------------------------------- what a CPU can check of the GPU paths
+def test_make_env_refuses_a_cuda_env():
+    from bimanual import make_env
+
+    with pytest.raises(ValueError, match="the simulation runs on the CPU"):
+        make_env("zero_noise", num_envs=2, horizon=5, device="cuda")
+
+
+def test_checkpoint_carries_the_cuda_rng_slot():
+    from algorithms.common import checkpoint
+
+    state = _through_bytes(checkpoint.rng_state())
+    assert "cuda" in state
+    assert state["cuda"] is None if not torch.cuda.is_available() else len(state["cuda"]) >= 1
+    torch.manual_seed(3)
+    want = torch.rand(3)
+    torch.manual_seed(3)
+    saved = checkpoint.rng_state()
+    del saved["cuda"]  # a checkpoint from before the slot existed still restores
+    torch.rand(5)
+    checkpoint.set_rng_state(saved)
+    assert torch.equal(torch.rand(3), want)
+
+
+def test_numerics_are_configured_and_recorded():
+    from algorithms.common import numerics
+
+    rec = numerics.configure(torch.device("cpu"), "tf32")
+    assert rec["tf32"] and torch.backends.cuda.matmul.allow_tf32 and torch.backends.cudnn.allow_tf32
+    rec = numerics.configure(torch.device("cpu"), "32")
+    assert rec == {"precision": "32", "tf32": False, "deterministic_algorithms": True,
+                   "cublas_workspace_config": ":4096:8"}
+    assert not torch.backends.cuda.matmul.allow_tf32 and torch.backends.cudnn.deterministic
+    assert torch.are_deterministic_algorithms_enabled()
+    with pytest.raises(ValueError, match="valid: 32, tf32, bf16"):
+        numerics.configure(torch.device("cpu"), "16")
+    cpu = numerics.device_record(torch.device("cpu"))
+    assert cpu["type"] == "cpu" and cpu["cuda"] is None
+    gpu = {"type": "cuda", "name": "NVIDIA H100 80GB HBM3", "cuda": "12.8", "cudnn": 91000}
+    assert numerics.device_difference(gpu, gpu) == [] and numerics.device_difference(None, cpu) == []
+    (why,) = numerics.device_difference(gpu, cpu)
+    assert why.startswith("it was evaluated on cuda (NVIDIA H100 80GB HBM3") and "this on cpu" in why

@@ -36,8 +36,9 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     for e in res["evaluations"]:
         assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
                           "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-                          "training", "validation"}
-        assert e["training"] and all(k.startswith("train/") for k in e["training"])
+                          "training", "validation", "device"}
+        assert e["training"] and all(isinstance(v, float) for v in e["training"].values())
+        assert e["device"]["type"] == res["device"].split(":")[0]  # what computed it
         v = e["validation"]  # held-out errors beside the mean-action baseline's, same units
         for key in ("pos_err", "rot_err", "loss"):
             assert np.isfinite(v[f"val/{key}"]) and np.isfinite(v[f"val/baseline_{key}"]), key
@@ -54,6 +55,7 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert (run_dir / "best.pt").exists()
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
     assert res["code"] == [provenance.code_version()]  # the code and libraries that made it
+    assert res["numerics"]["precision"] == "32" and res["numerics"]["deterministic_algorithms"]
     return res
 
 
@@ -265,7 +267,7 @@ def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
     (["eval.starts=other"], "valid: train, val"),
     (["+algo.lrr=1"], "algo.lrr is not a setting of bc; valid keys"),
     (["device=tpu"], "valid: auto | cpu | cuda"),
-    (["precision=16"], "valid: 32, bf16"),
+    (["precision=16"], "valid: 32, tf32, bf16"),
     (["demos=3"], "holds 2"),
     (["env.controller.kp=25"], "another scene/controller/task/expert config"),
     (["eval.workers=3"], "eval.rollouts=2 must be a multiple of eval.workers=3"),

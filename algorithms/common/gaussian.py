@@ -50,14 +50,15 @@ class GaussianImitator(Algorithm):
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
         self.gen = ctx.torch_generator(Purpose.MINIBATCH)           # minibatches, training samples
 
-    def update(self, obs: torch.Tensor, act: torch.Tensor) -> float:
-        """One Adam step on NLL + elastic net; returns the NLL."""
+    def update(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        """One Adam step on NLL + elastic net; returns the NLL (a detached tensor on the
+        device: reading it is a host sync, so callers read it when they log)."""
         nll = self.net.nll(self.norm(obs), act)
         self.opt.zero_grad(set_to_none=True)
         nll.backward()
         add_elastic_net_grad_(self.net, self.cfg.l1, self.cfg.l2)
         self.opt.step()
-        return float(nll.detach())
+        return nll.detach()
 
     def sample_action(self, obs: torch.Tensor, streams: RolloutStreams) -> torch.Tensor:
         """The acting policy's action: the mean, or a sample with each rollout's own noise."""

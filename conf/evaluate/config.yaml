@@ -10,7 +10,7 @@ ckpt: best        # best: the policy of the best evaluation (best.pt) | last: ch
 rollouts: null    # null: the run's eval.rollouts
 seed: null        # null: the run's seed (then the best evaluation is reproduced exactly)
 env: null         # null: the run's noise level; or another level (robustness transfer)
-device: auto
+device: null           # null: the run's own device (CPU when this machine has no CUDA)
 name: null        # file name under <run>/eval/; null: from the settings
 eval:
   starts: null    # null: the run's eval.starts | train | val

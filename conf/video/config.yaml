@@ -16,7 +16,7 @@ fps: null         # null: real time, 1 / (every * control_dt)
 strip_frames: 4   # frames side by side in each rollout's PNG strip (first to last, evenly spaced)
 max_steps: null   # null: the run's eval.horizon; or a shorter horizon for a quick look
 out: null         # null: <run>/videos
-device: auto
+device: null           # null: the run's own device (CPU when this machine has no CUDA)
 
 hydra:
   output_subdir: null

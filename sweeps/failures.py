@@ -1,0 +1,120 @@
+"""Where a policy's rollouts fail: phase, distance from the pins, and what it saw that its
+demos never showed it.
+
+    python -m sweeps.failures outputs/runs/bc/zero_noise/paper/demos200_seed0 [--out f.json]
+
+Reads a run's best evaluation (`best_rollouts.npz`: every step's observation and action,
+`best.pt`: each rollout's success) and the expert dataset it trained on.
+Per rollout, from its observations (per arm: [6-D rotation to the goal, goal - flange (m),
+cbrt(pin - hole) (m^(1/3)), EWMA force (N), EWMA torque (N m)]; the pin-hole offset here is
+the observed one, without noise at zero noise):
+
+- `end_offset_mm`: |pin - hole| of each arm's pair at the last step, as (xy, z) in mm;
+- `closest_xy_mm`: the smallest xy offset the rollout reached (did it ever line up?);
+- `phase`: where it ended: `seated` (success), `aligned` (xy < 2 mm, the success band, but
+  not down: jammed or still pressing), `near` (xy < 20 mm: the insertion expert's range,
+  not lined up), `far` (never came near the pins: path following failed);
+- `outside_demos`: the fraction of its steps with some feature outside the expert data's
+  0.1-99.9 % range, and the feature group most often outside (e.g. force).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ARM = 18
+GROUPS = {"rotation": slice(0, 6), "goal": slice(6, 9), "pin_hole": slice(9, 12),
+          "force": slice(12, 15), "torque": slice(15, 18)}
+ALIGNED_MM, NEAR_MM = 2.0, 20.0  # the success test's xy band; the insertion expert's range
+
+
+def offsets_mm(obs: np.ndarray) -> np.ndarray:
+    """(T, 2 arms, 3) pin - hole offsets in mm from observations (T, 36)."""
+    feat = obs.reshape(len(obs), 2, ARM)[:, :, GROUPS["pin_hole"]]
+    return 1000.0 * feat ** 3
+
+
+def phase(success: bool, end_xy_mm: float) -> str:
+    if success:
+        return "seated"
+    if end_xy_mm < ALIGNED_MM:
+        return "aligned"
+    return "near" if end_xy_mm < NEAR_MM else "far"
+
+
+def analyse(obs: np.ndarray, rollout: np.ndarray, successes: list[bool],
+            expert_obs: np.ndarray) -> dict:
+    """Per-rollout failure records and a summary (see the module docstring)."""
+    lo, hi = np.percentile(expert_obs, [0.1, 99.9], axis=0)
+    per = []
+    for i, ok in enumerate(successes):
+        o = obs[rollout == i]
+        if not len(o):
+            continue
+        off = offsets_mm(o)
+        xy = np.linalg.norm(off[..., :2], axis=-1)  # (T, arms)
+        end_xy = float(xy[-1].max())  # the worse arm decides
+        outside = (o < lo) | (o > hi)
+        by_group = {g: float(outside.reshape(len(o), 2, ARM)[:, :, s].any(axis=(1, 2)).mean())
+                    for g, s in GROUPS.items()}
+        per.append({"rollout": i, "success": bool(ok), "steps": len(o),
+                    "phase": phase(bool(ok), end_xy),
+                    "end_offset_mm": [[round(float(x), 2), round(float(abs(off[-1, a, 2])), 2)]
+                                      for a, x in enumerate(xy[-1])],
+                    "closest_xy_mm": round(float(xy.max(axis=1).min()), 2),
+                    "outside_demos": round(float(outside.any(axis=1).mean()), 3),
+                    "most_outside": max(by_group, key=by_group.get) if outside.any() else None})
+    phases = [r["phase"] for r in per]
+    return {"rollouts": per, "phases": {p: phases.count(p) for p in ("seated", "aligned", "near", "far")},
+            "failed_outside_demos": round(float(np.mean([r["outside_demos"] for r in per
+                                                          if not r["success"]] or [np.nan])), 3),
+            "seated_outside_demos": round(float(np.mean([r["outside_demos"] for r in per
+                                                          if r["success"]] or [np.nan])), 3)}
+
+
+def analyse_run(run_dir: Path) -> dict:
+    """A run's best evaluation so far (`best.pt` and `best_rollouts.npz`: a run still training
+    can be read too) against the expert data of its `config.yaml`."""
+    from omegaconf import OmegaConf
+
+    from algorithms.common import checkpoint
+    from bimanual.dataset import dataset_dir, load_dataset
+
+    cfg = OmegaConf.load(run_dir / "config.yaml")
+    best = checkpoint.load(run_dir / "best.pt")["evaluation"]
+    samples = np.load(run_dir / "best_rollouts.npz")
+    expert = load_dataset(dataset_dir(cfg.data.root, cfg.env.name, "train"),
+                          n_episodes=int(cfg.demos), verify=False)
+    out = analyse(samples["observation"], samples["rollout"], best["successes"],
+                  expert.data["observation"].numpy())
+    return {"run": str(run_dir), "best_step": best["step"], **out}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("run", type=Path, help="a finished run directory of train.py")
+    p.add_argument("--out", type=Path, default=None, help="also write the record as JSON here")
+    args = p.parse_args(argv)
+    for need in ("config.yaml", "best.pt", "best_rollouts.npz"):
+        if not (args.run / need).exists():
+            print(f"error: {args.run / need} does not exist: give a run directory of train.py "
+                  f"that has evaluated once, with eval.save_best_rollouts=true", file=sys.stderr)
+            sys.exit(2)
+    rec = analyse_run(args.run)
+    print(f"{rec['run']} (best evaluation at step {rec['best_step']}): phases {rec['phases']}; "
+          f"steps outside the demos' range: failed {rec['failed_outside_demos']}, "
+          f"seated {rec['seated_outside_demos']}")
+    for r in rec["rollouts"]:
+        print(f"  rollout {r['rollout']}: {r['phase']:8s} {r['steps']:5d} steps, end |xy|, |z| per arm "
+              f"{r['end_offset_mm']} mm, closest xy {r['closest_xy_mm']} mm, outside demos "
+              f"{r['outside_demos']:.1%} (most: {r['most_outside']})")
+    if args.out:
+        args.out.write_text(json.dumps(rec, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,29 @@
+"""sweeps.failures on hand-made rollouts: phases from the pin-hole features, the closest
+approach, and the steps outside the demos' range."""
+import numpy as np
+
+from sweeps import failures
+
+
+def _obs(xy_mm: float, z_mm: float, force: float = 5.0, steps: int = 4) -> np.ndarray:
+    o = np.zeros((steps, 36))
+    for arm in (0, 18):  # the features hold cbrt(pin - hole) in metres
+        o[:, arm + 9] = np.cbrt(xy_mm / 1000.0)
+        o[:, arm + 11] = np.cbrt(z_mm / 1000.0)
+        o[:, arm + 12] = force
+    return o
+
+
+def test_phases_offsets_and_what_lies_outside_the_demos():
+    expert = np.concatenate([_obs(x, 10.0) for x in (0.5, 5.0, 50.0)])
+    rollouts = [_obs(0.1, 0.2), _obs(1.0, 10.0, force=30.0), _obs(10.0, 30.0), _obs(100.0, 40.0)]
+    obs = np.concatenate(rollouts)
+    rollout = np.repeat(np.arange(4), 4)
+    rec = failures.analyse(obs, rollout, [True, False, False, False], expert)
+    assert rec["phases"] == {"seated": 1, "aligned": 1, "near": 1, "far": 1}
+    r = {x["rollout"]: x for x in rec["rollouts"]}
+    assert r[1]["end_offset_mm"] == [[1.0, 10.0], [1.0, 10.0]]
+    assert r[2]["closest_xy_mm"] == 10.0
+    assert r[1]["outside_demos"] == 1.0 and r[1]["most_outside"] == "force"  # 30 N: never in the demos
+    assert r[3]["outside_demos"] == 1.0  # 100 mm: beyond the demos' 50
+    assert r[0]["success"] and not r[3]["success"]
