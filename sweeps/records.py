@@ -1,0 +1,61 @@
+"""Copy finished runs' records into a folder that can be committed, in the same layout.
+
+    python -m sweeps.records outputs/runs results/cpu [--only bc/zero_noise/cpu]
+
+A record is what the report needs to regenerate its numbers without training:
+`results.json`, `config.yaml` and `best_rollouts.npz` (stored compressed); checkpoints, logs and
+videos stay behind. Unfinished runs are skipped; a record already there is replaced only when
+its run has changed. `python -m sweeps.report runs=results/cpu` then works on the copies.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+FILES = ("results.json", "config.yaml")
+
+
+def copy_record(run: Path, dest: Path) -> bool:
+    """Copy one finished run's record to `dest`; False when it was already there unchanged."""
+    dest.mkdir(parents=True, exist_ok=True)
+    changed = False
+    for name in FILES:
+        src, dst = run / name, dest / name
+        if not dst.exists() or dst.read_bytes() != src.read_bytes():
+            tmp = dst.with_suffix(dst.suffix + f".tmp-{os.getpid()}")
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, dst)
+            changed = True
+    samples = run / "best_rollouts.npz"
+    if samples.exists() and (changed or not (dest / samples.name).exists()):
+        with np.load(samples) as data:
+            tmp = dest / f".best_rollouts.tmp-{os.getpid()}.npz"
+            np.savez_compressed(tmp, **{k: data[k] for k in data.files})
+        os.replace(tmp, dest / samples.name)
+    return changed
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", type=Path, help="a folder of train.py runs (e.g. outputs/runs)")
+    p.add_argument("dest", type=Path, help="where the records go (e.g. results/cpu)")
+    p.add_argument("--only", default=None, help="a sub-path of runs to copy (e.g. bc/zero_noise/cpu)")
+    args = p.parse_args(argv)
+    root = args.runs / args.only if args.only else args.runs
+    if not root.is_dir():
+        print(f"error: {root} is not a folder of runs", file=sys.stderr)
+        sys.exit(2)
+    done = sorted(r.parent for r in root.rglob("results.json"))
+    for run in done:
+        changed = copy_record(run, args.dest / run.relative_to(args.runs))
+        print(f"{'copied' if changed else 'unchanged'}: {run}")
+    print(f"{len(done)} finished runs under {root}")
+
+
+if __name__ == "__main__":
+    main()
