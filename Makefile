@@ -1,23 +1,44 @@
 # Two commands do everything on a fresh machine: `make test` and `make train`. Each first sets
-# up .venv when it is missing or older than pyproject.toml (the stamp records the last install).
+# up the venv when it is missing or older than pyproject.toml / requirements.lock (the stamp
+# records the last install), from the lock, so every machine gets the same versions.
+# PY=python3.12 works too (its own venv, .venv-python3.12).
 PY ?= python3.11
-VENV ?= .venv
+VENV ?= $(if $(filter python3.11,$(PY)),.venv,.venv-$(notdir $(PY)))
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+WHEELS ?= wheelhouse
 
-.PHONY: install test train bench video report dashboard clean
+.PHONY: install lock test test-fast train bench video report dashboard clean wheelhouse install-offline
 
-$(STAMP): pyproject.toml
-	@command -v $(PY) >/dev/null || { echo "needs $(PY) (Python 3.11)"; exit 1; }
+$(STAMP): pyproject.toml requirements.lock
+	@command -v $(PY) >/dev/null || { echo "needs $(PY) (Python 3.11 or 3.12)"; exit 1; }
 	$(BIN)/python -c "" 2>/dev/null || { rm -rf $(VENV); $(PY) -m venv $(VENV); }
 	$(BIN)/python -m pip install --upgrade pip
-	$(BIN)/python -m pip install -e '.[test]'
+	$(BIN)/python -m pip install -r requirements.lock
+	$(BIN)/python -m pip install --no-deps -e .
 	touch $(STAMP)
+
+# re-resolve pyproject.toml's ranges and pin the result (after changing a dependency)
+lock:
+	$(BIN)/python -m pip install -e '.[test]'
+	$(BIN)/python tools/wheelhouse.py lock
+
+# the wheels a GPU node with its own PyTorch lacks (algorithm stack; SIM=1 adds the simulator
+# stack), for Python $(PY), into $(WHEELS)/py<version>/; then `make install-offline` there
+wheelhouse:
+	$(BIN)/python tools/wheelhouse.py download --python $(PY) --out $(WHEELS) $(if $(SIM),--simulator)
+
+install-offline:
+	$(PY) tools/wheelhouse.py install --out $(WHEELS)
 
 install: $(STAMP)
 
 test: $(STAMP)
 	MUJOCO_GL=egl WANDB_MODE=disabled $(BIN)/python -m pytest -q tests
+
+# the suite without the tests marked slow (downloads, whole runs)
+test-fast: $(STAMP)
+	MUJOCO_GL=egl WANDB_MODE=disabled $(BIN)/python -m pytest -q -m "not slow" tests
 
 # the main job on its embedded defaults: BC, zero noise, 200 demos, budget=paper, seed 0
 train: $(STAMP)
@@ -26,6 +47,7 @@ train: $(STAMP)
 bench: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.bench --out outputs/bench/env.json
 	$(BIN)/python -m algorithms.bench --out outputs/bench/policies.json
+	$(BIN)/python -m algorithms.bench --draws --out outputs/bench/draws.json
 
 # the paper's tables and figures from every finished run under outputs/runs
 report: $(STAMP)

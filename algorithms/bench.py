@@ -182,6 +182,28 @@ def draw_cost(name: str, over: dict, batch: int = 10) -> dict:
             "per_rollout_streams_ms": _time(lambda: own(streams)) * 1e3}
 
 
+def draws_report(cases: dict, only, device: torch.device, out: str) -> None:
+    res = {}
+    for label, (name, over) in cases.items():
+        if name == "act" or (only and label not in only):
+            continue
+        d = draw_cost(name, over)
+        call = inference(name, device, 10, **over)["ms"]
+        added = d["per_rollout_streams_ms"] - d["shared_stream_ms"]
+        res[label] = {"ms_per_call_batch10": round(call, 4),
+                      "draws_ms_batch10_shared_stream": round(d["shared_stream_ms"], 4),
+                      "draws_ms_batch10_per_rollout_streams": round(d["per_rollout_streams_ms"], 4),
+                      "draws_added_fraction_of_call_batch10": round(added / call, 4)}
+        print(f"{label:18s} batch 10: call {call:10.3f} ms; draws: shared stream "
+              f"{d['shared_stream_ms']:.4f} ms, per-rollout streams {d['per_rollout_streams_ms']:.4f} "
+              f"ms ({100 * added / call:+.2f} % of the call)", flush=True)
+    write_report({"results": res, "device": str(device), "machine": machine(),
+                  "note": "one policy call's random draws at batch 10: one generator over the batch "
+                          "(before per-rollout streams) against each rollout's own stream (now), "
+                          "measured side by side in this run; ms_per_call_batch10 is the whole "
+                          "acting call with today's draws"}, out)
+
+
 def bound_ms(flops: float, weight_bytes: float, limits: dict) -> float:
     return 1e3 * max(weight_bytes / (limits["mem_bandwidth_GBps"] * 1e9),
                      flops / (limits["matmul_GFLOPps"] * 1e9))
@@ -211,6 +233,9 @@ def main(argv=None):
     p.add_argument("--out", default="outputs/bench/policies.json")
     p.add_argument("--device", default="auto", help="auto | cpu | cuda[:N]")
     p.add_argument("--only", default=None, help="comma-separated cases (default: all)")
+    p.add_argument("--draws", action="store_true",
+                   help="only the per-rollout streams' cost: each stochastic policy's draws per "
+                        "call at batch 10, both ways, beside the call's own time")
     args = p.parse_args(argv)
     device = torch.device("cuda" if args.device == "auto" and torch.cuda.is_available()
                           else ("cpu" if args.device == "auto" else args.device))
@@ -221,6 +246,8 @@ def main(argv=None):
              "diffusion_ddim10": ("diffusion", {"inference": "ddim", "inference_steps": 10}),
              "ibc": ("ibc", {})}
     only = set(args.only.split(",")) if args.only else None
+    if args.draws:
+        return draws_report(cases, only, device, args.out)
     limits = machine_limits(device)
     print("machine limits", limits, flush=True)
     res = {}
