@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 WHEELS ?= wheelhouse
 
-.PHONY: install lock test test-fast train bench video report dashboard clean wheelhouse install-offline
+.PHONY: install lock test test-fast train bench video report dashboard clean wheelhouse install-offline gpu-check
 
 $(STAMP): pyproject.toml requirements.lock
 	@command -v $(PY) >/dev/null || { echo "needs $(PY) (Python 3.11 or 3.12)"; exit 1; }
@@ -48,6 +48,11 @@ bench: $(STAMP)
 	MUJOCO_GL=egl $(BIN)/python -m bimanual.bench --out outputs/bench/env.json
 	$(BIN)/python -m algorithms.bench --out outputs/bench/policies.json
 	$(BIN)/python -m algorithms.bench --draws --out outputs/bench/draws.json
+
+# the six algorithms on one GPU: training fp32/bf16, determinism, cross-device acting, resume,
+# throughput and a paper-run projection (outputs/bench/gpu.json); without CUDA it says so
+gpu-check: $(STAMP)
+	$(BIN)/python -m algorithms.gpu_check --out outputs/bench/gpu.json
 
 # the paper's tables and figures from every finished run under outputs/runs
 report: $(STAMP)

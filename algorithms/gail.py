@@ -301,7 +301,7 @@ class GAIL(Algorithm):
         return {"train/kl": stats["kl"], "train/surrogate": stats["surrogate_after"],
                 "train/trpo_accepted": float(stats["accepted"]), "train/vf_mse": vf["mse_after"],
                 "train/reward_mean": float(r.mean()), "train/reward_min": info["reward_min"],
-                "train/log_std_mean": float(self.actor.net.log_std.mean()),
+                "train/log_std_mean": float(self.actor.net.log_std.detach().mean()),
                 "train/unstable": float(unstable.sum()), **d}
 
     def fit_discriminator(self, obs: torch.Tensor, act: torch.Tensor) -> dict:

@@ -94,3 +94,20 @@ def test_numerics_are_configured_and_recorded():
     assert numerics.device_difference(gpu, gpu) == [] and numerics.device_difference(None, cpu) == []
     (why,) = numerics.device_difference(gpu, cpu)
     assert why.startswith("it was evaluated on cuda (NVIDIA H100 80GB HBM3") and "this on cpu" in why
+
+
+def test_gpu_check_says_there_is_no_gpu_and_its_checks_pass_on_the_cpu(tmp_path):
+    import json
+
+    from algorithms import gpu_check
+
+    if not torch.cuda.is_available():
+        assert gpu_check.main(["--out", str(tmp_path / "none.json")]) is None
+        assert not (tmp_path / "none.json").exists()
+    out = tmp_path / "cpu.json"
+    gpu_check.main(["--device", "cpu", "--tiny", "--no-throughput", "--steps", "4",
+                    "--only", "bc,gail,act,ibc", "--out", str(out)])
+    rep = json.loads(out.read_text())
+    assert rep["passed"] == {"bc": True, "gail": True, "act": True, "ibc": True}, rep["results"]
+    assert all(r["repeat_max_diff"] == 0.0 for r in rep["results"].values())
+    assert rep["device"]["type"] == "cpu" and rep["numerics"]["deterministic_algorithms"]
