@@ -337,9 +337,6 @@ class QuadInsert:
     def inserted(self) -> bool:
         return bool(self.batch.inserted(self._rows)[0])
 
-    def _update_success(self) -> None:
-        self.batch.update_success(self._rows)
-
     def observe(self) -> np.ndarray:
         return self.batch.observe(self._rows)[0]
 

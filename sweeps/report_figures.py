@@ -7,6 +7,7 @@ Wasserstein bars without data say "missing".
 from __future__ import annotations
 
 import math
+import zlib
 from pathlib import Path
 
 import matplotlib
@@ -23,7 +24,9 @@ STYLES = ("-", "--", ":", "-.")
 
 
 def colour(algo: str):
-    i = ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER) + hash(algo) % 3
+    """A fixed colour per algorithm; an unknown one's from a stable hash of its name (Python's
+    `hash` is salted per process, so a report would change colours from run to run)."""
+    i = ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER) + zlib.crc32(algo.encode()) % 3
     return plt.get_cmap("tab10")(i % 10)
 
 

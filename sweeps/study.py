@@ -9,6 +9,7 @@ import contextlib
 import hashlib
 import json
 import logging
+import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -195,7 +196,10 @@ def lock_path(url: str, study: str) -> Path:
     """The file lock of a storage without a server-side lock (see `StudyLock`)."""
     if url.startswith("sqlite:///"):
         return Path(url[len("sqlite:///"):] + ".lock")
-    return Path("outputs/optuna") / f"{study}.lock"
+    # another server without one: a lock for this machine's workers, outside any checkout
+    folder = Path(tempfile.gettempdir()) / "bimanual-optuna-locks"
+    folder.mkdir(exist_ok=True)
+    return folder / f"{study}-{hashlib.sha1(f'{url}|{study}'.encode()).hexdigest()[:12]}.lock"
 
 
 class StudyLock:

@@ -42,3 +42,14 @@ def test_levels_differ_only_in_noise():
 def test_bad_values_name_the_key(override, key):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         load_env_config("zero_noise", override)
+
+
+def test_an_unknown_algorithm_lists_every_registered_one_in_a_fresh_process():
+    import subprocess
+    import sys
+
+    code = ("from algorithms.common.base import algorithm_class\n"
+            "try:\n    algorithm_class('nope')\nexcept ValueError as e:\n    print(e)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert "unknown algorithm 'nope'; available: act, bc, dagger, diffusion, gail, ibc" in out.stdout, \
+        out.stdout + out.stderr

@@ -80,7 +80,7 @@ def test_bc_fits_the_training_actions():
 
 def _chunks(algo):
     """Predicted (z = 0) and target chunks, raw units, for every training window."""
-    w = algo.windows.all()
+    w = algo.windows(TensorDict({"window": torch.arange(len(algo.windows))}, [len(algo.windows)]))
     return algo._predict_raw(w["obs_window"]).numpy(), w["action_chunk"].numpy()
 
 

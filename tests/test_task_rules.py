@@ -75,13 +75,13 @@ def test_both_pairs_and_all_axes_must_hold(task):
 def test_insertion_marks_success_for_good(task):
     task.success = False
     _set(task, np.array([[0.0, 0.0, 0.0006], [0.0, 0.0, 0.0]]))
-    task._update_success()
+    task.batch.update_success(task._rows)
     assert not task.success
     _set(task, np.array([[0.001, -0.001, 0.0003], [-0.0015, 0.0015, -0.0003]]))
-    task._update_success()
+    task.batch.update_success(task._rows)
     assert task.success
     _set(task, np.array([[0.0, 0.0, 0.0006], [0.0, 0.0, 0.0]]))
-    task._update_success()
+    task.batch.update_success(task._rows)
     assert task.success  # kept for the rest of the episode
 
 

@@ -181,8 +181,24 @@ def algorithm_class(name: str) -> type[Algorithm]:
         except ModuleNotFoundError:
             pass
     if name not in REGISTRY:
-        raise AlgoConfigError(f"unknown algorithm {name!r}; available: {', '.join(sorted(REGISTRY))}")
+        raise AlgoConfigError(f"unknown algorithm {name!r}; available: {', '.join(registered())}")
     return REGISTRY[name]
+
+
+NOT_ALGORITHMS = {"common", "bench", "gpu_check"}  # modules of the package that register none
+
+
+def registered() -> list[str]:
+    """Every algorithm the package defines (its modules imported first: a fresh process has
+    registered only those it has used)."""
+    import pkgutil
+
+    import algorithms
+
+    for mod in pkgutil.iter_modules(algorithms.__path__):
+        if mod.name not in NOT_ALGORITHMS:
+            importlib.import_module(f"algorithms.{mod.name}")
+    return sorted(REGISTRY)
 
 
 def typed_config(cfg) -> AlgoConfig:

@@ -47,10 +47,6 @@ class GatherWindows:
     def __len__(self) -> int:
         return len(self.obs_idx)
 
-    def all(self):
-        """Every window at once (for inspection and tests)."""
-        return self(TensorDict({"window": torch.arange(len(self))}, [len(self)]))
-
 
 def window_buffer(windows: GatherWindows, batch_size: int,
                   generator: torch.Generator) -> TensorDictReplayBuffer:

@@ -27,11 +27,5 @@ class Scene:
         self.hole_frame = self.arena.attach(self.holes)
         self.hole_joint = self.hole_frame.add("freejoint", name="hole_adapter")
 
-    @property
-    def peg_seated_height(self) -> float:
-        """Height of the stand tops over the peg adapter's origin: where the flaps come to rest."""
-        p = self.cfg.peg_adapter
-        return p.plate_size[2] + p.stand_height
-
 
 __all__ = ["Scene", "ARMS", "Arena", "BimanualRobot", "HoleAdapter", "PegAdapter"]

@@ -12,11 +12,11 @@ noise:
     bias: 0.02
   observation:
     rpy_deg: 5.0
-    scale: &id001 [0.9, 1.1]
+    scale: [0.9, 1.1]
     bias: 0.02
-    force_scale: *id001
+    force_scale: [0.9, 1.1]
     force_bias: 0.02
-    torque_scale: *id001
+    torque_scale: [0.9, 1.1]
     torque_bias: 0.02
   bias_per_episode: false
   strong_grip: false
