@@ -111,3 +111,19 @@ def test_gpu_check_says_there_is_no_gpu_and_its_checks_pass_on_the_cpu(tmp_path)
     assert rep["passed"] == {"bc": True, "gail": True, "act": True, "ibc": True}, rep["results"]
     assert all(r["repeat_max_diff"] == 0.0 for r in rep["results"].values())
     assert rep["device"]["type"] == "cpu" and rep["numerics"]["deterministic_algorithms"]
+
+
+@pytest.mark.cuda
+@needs_cuda
+@pytest.mark.parametrize("name", ["bc", "dagger", "gail", "act", "diffusion", "ibc"])
+def test_each_algorithm_on_cuda_trains_resumes_and_acts_on_either_device(name):
+    """gpu_check's checks at tiny sizes: fp32 and bf16 losses finite; a checkpoint round trip
+    (CUDA RNG included: ACT's dropout masks) equals the uninterrupted run; the CUDA-trained
+    weights act on the CPU, and CPU weights on CUDA, within 1e-4 with the same per-rollout
+    streams (BC samples, Diffusion's noise, IBC's chains)."""
+    from algorithms import gpu_check
+
+    rec = gpu_check.check_one(name, torch.device("cuda"), 4, tiny=True)
+    assert rec["losses_finite_32"] and rec["losses_finite_bf16"], rec
+    assert rec["resume_max_diff"] == 0.0, rec
+    assert rec["device_to_cpu_action_diff"] <= 1e-4 and rec["cpu_to_device_action_diff"] <= 1e-4, rec
