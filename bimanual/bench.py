@@ -168,10 +168,13 @@ class _NoisyHold(torch.nn.Module):
     """A collection policy: hold still plus small Gaussian velocity noise (keeps the physics
     in the carrying phase, like an early GAIL policy)."""
 
-    def forward(self, obs):
+    def forward(self, obs, streams=None):
+        """`streams`: each rollout's own (an acting policy); None: torch's global RNG."""
         a = torch.zeros(*obs.shape[:-1], 18)
         a[..., [0, 3, 9, 12]] = 1.0
-        a[..., [6, 7, 8, 15, 16, 17]] = 0.01 * torch.randn(*obs.shape[:-1], 6)
+        noise = (streams.step_normal(6) if streams is not None
+                 else torch.randn(*obs.shape[:-1], 6))
+        a[..., [6, 7, 8, 15, 16, 17]] = 0.01 * noise
         return a
 
 
@@ -223,7 +226,8 @@ def bench_split_evaluation(rollouts: int = 16, horizon: int = 300,
 
     cfg = load_env_config("zero_noise", ["num_start_states=2"])
     demos = default_start_demos(cfg, progress=False)
-    policy = ActingPolicy(_NoisyHold(), "cpu", reset=lambda n, seed: torch.manual_seed(seed))
+    hold = _NoisyHold()
+    policy = ActingPolicy(lambda obs: hold(obs, policy.streams), "cpu")
     out = {}
     for w in workers:
         env = make_env(cfg, num_envs=rollouts, horizon=horizon, demos=demos, progress=False,

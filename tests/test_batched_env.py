@@ -76,14 +76,12 @@ def test_evaluation_split_over_two_processes(demos):
     from algorithms.common.evaluation import scheduled_evaluation
     from algorithms.common.policy import ActingPolicy
 
-    gen = torch.Generator()
-
-    def noisy_hold(obs):
-        a = 0.01 * torch.randn(len(obs), 18, generator=gen)
+    def noisy_hold(obs):  # each rollout's noise from its own stream
+        a = 0.01 * policy.streams.step_normal(18)
         a[:, [0, 3, 9, 12]] += 1.0
         return a
 
-    policy = ActingPolicy(noisy_hold, "cpu", reset=lambda n, seed: gen.manual_seed(seed))
+    policy = ActingPolicy(noisy_hold, "cpu")
     no_rotation = ActingPolicy(lambda obs: torch.zeros(len(obs), 18), "cpu")
     env = make_env("high_noise", demos=demos, num_envs=4, horizon=25, workers=2, progress=False)
     try:
