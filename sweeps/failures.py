@@ -69,11 +69,13 @@ def analyse(obs: np.ndarray, rollout: np.ndarray, successes: list[bool],
                     "outside_demos": round(float(outside.any(axis=1).mean()), 3),
                     "most_outside": max(by_group, key=by_group.get) if outside.any() else None})
     phases = [r["phase"] for r in per]
+
+    def mean_outside(success: bool) -> float | None:  # None: no such rollout
+        vals = [r["outside_demos"] for r in per if r["success"] == success]
+        return round(float(np.mean(vals)), 3) if vals else None
+
     return {"rollouts": per, "phases": {p: phases.count(p) for p in ("seated", "aligned", "near", "far")},
-            "failed_outside_demos": round(float(np.mean([r["outside_demos"] for r in per
-                                                          if not r["success"]] or [np.nan])), 3),
-            "seated_outside_demos": round(float(np.mean([r["outside_demos"] for r in per
-                                                          if r["success"]] or [np.nan])), 3)}
+            "failed_outside_demos": mean_outside(False), "seated_outside_demos": mean_outside(True)}
 
 
 def analyse_run(run_dir: Path) -> dict:
