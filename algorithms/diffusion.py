@@ -331,9 +331,8 @@ class DiffusionPolicy(ChunkedImitator):
         z = self.acting_noise(b) if noise is None else noise
         x, drawn = z[:, 0], 1
         chunk = max(1, self.film_rows // b)
-        steps = schedule
-        for i0 in range(0, len(steps), chunk):
-            part = steps[i0:i0 + chunk]
+        for i0 in range(0, len(schedule), chunk):
+            part = schedule[i0:i0 + chunk]
             films = self.ema_model.films(timesteps[i0:i0 + chunk], cond)
             for j, step in enumerate(part):
                 eps = self.ema_model.forward_cl(x, [f[j] for f in films])
