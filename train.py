@@ -156,7 +156,7 @@ def load_expert_data(cfg, env_cfg):
     from bimanual.dataset import dataset_dir, load_dataset
     from bimanual.demos import config_fingerprint
 
-    folder = dataset_dir(cfg.data.root, env_cfg.name, "train")
+    folder = dataset_dir(cfg.data.root, env_cfg.name, "train", env_cfg.scene.variant)
     ensure_split(cfg, env_cfg, "train", max(int(cfg.demos), int(cfg.data.generate_n)))
     return load_dataset(folder, n_episodes=int(cfg.demos),
                         expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
@@ -175,7 +175,7 @@ def load_heldout(cfg, env_cfg, dataset):
         raise ConfigError(f"eval.val_rows={cfg.eval.val_rows} must be >= 1 (or set "
                           f"eval.validation=false)")
     ensure_split(cfg, env_cfg, "val", int(cfg.data.generate_n_val))
-    val = load_dataset(dataset_dir(cfg.data.root, env_cfg.name, "val"),
+    val = load_dataset(dataset_dir(cfg.data.root, env_cfg.name, "val", env_cfg.scene.variant),
                        expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
     return HeldOut.from_data(val.data, dataset.data["action"], int(cfg.eval.val_rows))
 
@@ -185,12 +185,13 @@ def ensure_split(cfg, env_cfg, split: str, n: int) -> None:
     from bimanual.dataset import dataset_dir
     from bimanual.demos import ensure_dataset
 
-    folder = dataset_dir(cfg.data.root, env_cfg.name, split)
+    folder = dataset_dir(cfg.data.root, env_cfg.name, split, env_cfg.scene.variant)
     if (folder / "meta.json").exists():
         return
     if not cfg.data.generate_if_missing:
         raise ConfigError(f"no dataset at {folder}; generate it with `python -m bimanual.demos "
-                          f"env={env_cfg.name} n={n}` or set data.generate_if_missing=true")
+                          f"env={env_cfg.name} scene={env_cfg.scene.variant} n={n}` or set "
+                          f"data.generate_if_missing=true")
     log.info("dataset %s is missing: generating %d expert episodes (or waiting for the job "
              "that is)", folder, n)
     ensure_dataset(env_cfg, split, n, cfg.data.root, cfg.data.originals, seed=0,
@@ -420,8 +421,8 @@ def run(cfg: DictConfig) -> float:
         eval_env.close()  # a split env's worker processes end here
     best = max(evaluations, key=lambda e: e["return_mean"])
     results = {
-        "algorithm": cfg.algo.name, "env": env_cfg.name, "demos": int(cfg.demos),
-        "seed": seed, "budget": budget, "eval_starts": str(cfg.eval.starts),
+        "algorithm": cfg.algo.name, "env": env_cfg.name, "scene": env_cfg.scene.variant,
+        "demos": int(cfg.demos), "seed": seed, "budget": budget, "eval_starts": str(cfg.eval.starts),
         "device": str(device), "precision": str(cfg.precision), "numerics": numerics,
         "device_record": computed_on,
         "evaluations": [describe(e) for e in evaluations],
@@ -429,6 +430,7 @@ def run(cfg: DictConfig) -> float:
         "rollouts": int(cfg.eval.rollouts), "horizon": int(cfg.eval.horizon),
         "unstable_episodes": sum(e["unstable_episodes"] for e in evaluations),
         "dataset": str(dataset.folder),
+        "dataset_identity": dataset.identity(),  # the whole dataset file, not only the first demos
         "experiment": experiment_choice(hydra_cfg),
         "overrides": list(hydra_cfg.overrides.task),
         "study": cfg.get("study"), "trial": cfg.get("trial"),

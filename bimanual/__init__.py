@@ -2,6 +2,7 @@
 
     from bimanual import make_env
     env = make_env("zero_noise")          # or "low_noise", "high_noise"
+    env = make_env("high_noise", scene="realistic")   # the harder, realistic grasp
     td = env.rollout(10)
 """
 from __future__ import annotations
@@ -17,15 +18,16 @@ setup_process()
 import torch  # noqa: E402,F401
 import torchrl  # noqa: E402,F401
 
-from bimanual.config import EnvConfig, env_levels, load_env_config, validate_env_config
+from bimanual.config import (EnvConfig, env_levels, load_env_config, scene_variants,
+                             validate_env_config)
 
-__all__ = ["make_env", "EnvConfig", "env_levels", "load_env_config"]
+__all__ = ["make_env", "EnvConfig", "env_levels", "scene_variants", "load_env_config"]
 
 
 def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = None,
              horizon: int | str = "eval", seed: int | None = None, demos=None,
              overrides: list[str] | None = None, device: str = "cpu", progress: bool = True,
-             expert_labels: bool = False, workers: int = 1):
+             expert_labels: bool = False, workers: int = 1, scene: str | None = None):
     """A TorchRL env of the task at a noise level.
 
     noise: a level name (`env_levels()`) or a ready `EnvConfig`.
@@ -36,6 +38,7 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
     overrides: Hydra-style `key=value` strings on the env config, e.g. ["controller.kp=25"].
     expert_labels: add `expert_action` (the two-stage expert's noisy action) to every output.
     workers: step the num_envs simulations in that many processes (`bimanual.parallel`).
+    scene: the scene variant (`scene_variants()`) with a level name; default "reference".
     """
     from bimanual.course import OriginalDemo, load_demos
     from bimanual.demos import default_start_demos
@@ -43,10 +46,11 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
 
     if isinstance(noise, EnvConfig):
         cfg = validate_env_config(noise)
-        if overrides:
-            raise ValueError("give overrides with a level name, or edit the EnvConfig directly")
+        if overrides or scene:
+            raise ValueError("give overrides or a scene with a level name, or edit the "
+                             "EnvConfig directly")
     else:
-        cfg = load_env_config(noise, overrides)
+        cfg = load_env_config(noise, overrides, **({"scene": scene} if scene else {}))
     if horizon == "eval":
         steps = cfg.task.eval_horizon
     elif horizon == "train":

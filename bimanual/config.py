@@ -10,12 +10,31 @@ Lengths are metres, angles radians unless a name says `_deg`, masses kilograms.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List
+from typing import List, Optional
 
 from omegaconf import MISSING
 
 
 # --------------------------------------------------------------------------------------- scene
+@dataclass
+class ContactConfig:
+    """MuJoCo contact values of a geom. A contact takes the larger condim and, per component,
+    the larger friction of its two geoms, and the mean of their solref/solimp."""
+
+    friction: List[float] = MISSING  # sliding, torsional, rolling
+    condim: int = MISSING
+    solref: List[float] = MISSING
+    solimp: List[float] = MISSING
+
+
+@dataclass
+class PerArm:
+    """One contact per arm (the reference's two arms grip differently)."""
+
+    left: ContactConfig = field(default_factory=ContactConfig)
+    right: ContactConfig = field(default_factory=ContactConfig)
+
+
 @dataclass
 class PhysicsConfig:
     timestep: float = MISSING
@@ -74,10 +93,7 @@ class GripperConfig:
     body_mass: float = MISSING
     finger_mass: float = MISSING
     finger_damping: float = MISSING
-    pad_friction: List[float] = MISSING
-    pad_solref: List[float] = MISSING
-    pad_solimp: List[float] = MISSING
-    pad_condim: int = MISSING
+    pad_contact: PerArm = field(default_factory=PerArm)
     close_force: float = MISSING  # N on each finger slide
     open_force: float = MISSING
     max_force: float = MISSING
@@ -85,7 +101,8 @@ class GripperConfig:
 
 @dataclass
 class PegAdapterConfig:
-    """The stationary adapter with four pins, welded to the world (the reference's dimensions)."""
+    """The stationary adapter with four pins (the reference's dimensions): welded to the world,
+    or a free body resting on the floor (`free`, with `mass` and a diagonal `inertia`)."""
 
     pos: List[float] = MISSING
     yaw_deg: float = MISSING
@@ -99,7 +116,10 @@ class PegAdapterConfig:
     tip_height: float = MISSING
     pin_segments: int = MISSING
     pin_xy: List[List[float]] = MISSING
-    friction: List[float] = MISSING
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    free: bool = MISSING
+    mass: float = MISSING  # used when free
+    inertia: List[float] = MISSING  # diagonal, used when free
 
 
 @dataclass
@@ -107,6 +127,10 @@ class HoleAdapterConfig:
     """The free adapter with four holes, carried by both grippers (the reference's dimensions)."""
 
     mass: float = MISSING
+    # diagonal inertia about the centre of mass `com` (body frame); null for either: a solid
+    # bar's inertia about the bar's centre
+    inertia: Optional[List[float]] = MISSING
+    com: Optional[List[float]] = MISSING
     bar_size: List[float] = MISSING
     handle_size: List[float] = MISSING
     handle_z: float = MISSING  # bottom of the handles
@@ -117,12 +141,15 @@ class HoleAdapterConfig:
     ring_pieces: int = MISSING
     ring_outer_radius: float = MISSING
     hole_xy: List[List[float]] = MISSING
-    friction: List[float] = MISSING
-    solref: List[float] = MISSING
+    contact: ContactConfig = field(default_factory=ContactConfig)  # bar and handles
+    hole_contact: ContactConfig = field(default_factory=ContactConfig)  # the ring pieces
 
 
 @dataclass
 class SceneConfig:
+    # which contact and inertial values (conf/train/scene/<variant>.yaml): `reference` (the
+    # authors' reference implementation's) or `realistic` (a physically plausible grasp)
+    variant: str = MISSING
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     torso: TorsoConfig = field(default_factory=TorsoConfig)
     arm: ArmConfig = field(default_factory=ArmConfig)
@@ -289,6 +316,14 @@ def env_levels() -> list[str]:
     return sorted(p.stem for p in (CONF_DIR / "env").glob("*.yaml"))
 
 
+DEFAULT_SCENE = "reference"
+
+
+def scene_variants() -> list[str]:
+    """The selectable scene variants: every `conf/train/scene/*.yaml`."""
+    return sorted(p.stem for p in (CONF_DIR / "scene").glob("*.yaml"))
+
+
 def validate_env_config(cfg) -> EnvConfig:
     """Merge a (possibly partial) env config onto the typed schema; unknown keys or wrong
     types raise with the offending key named."""
@@ -323,25 +358,32 @@ def _check_ranges(c: EnvConfig) -> None:
              "must be [low, high] with low <= high")
 
 
-def load_env_config(name: str = "zero_noise", overrides: list[str] | None = None) -> EnvConfig:
-    """Compose `conf/train/env/<name>.yaml` (with its defaults) plus Hydra-style overrides."""
+def load_env_config(name: str = "zero_noise", overrides: list[str] | None = None,
+                    scene: str = DEFAULT_SCENE) -> EnvConfig:
+    """Compose `conf/train/env/<name>.yaml` and `conf/train/scene/<scene>.yaml` (with their
+    defaults) plus Hydra-style overrides of the env's keys."""
     levels = env_levels()
     if name not in levels:
         raise ValueError(f"unknown environment {name!r}; valid ones: {', '.join(levels)} "
                          f"(files in {CONF_DIR / 'env'})")
+    variants = scene_variants()
+    if scene not in variants:
+        raise ValueError(f"unknown scene {scene!r}; valid ones: {', '.join(variants)} "
+                         f"(files in {CONF_DIR / 'scene'})")
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     # a primary config inside a group lands under the group's package: prefix overrides with it
     ov = [o if o.startswith(("env.", "+env.", "~env.")) else f"env.{o}" for o in overrides or []]
+    ov = [f"env={name}", f"scene={scene}"] + ov
     from hydra.errors import MissingConfigException
 
     try:
         gh = GlobalHydra.instance()
         try:
             if not gh.is_initialized():
-                raise MissingConfigException("no Hydra app", f"env/{name}")
-            cfg = compose(config_name=f"env/{name}", overrides=ov)
+                raise MissingConfigException("no Hydra app", "environment")
+            cfg = compose(config_name="environment", overrides=ov)
         except MissingConfigException:
             # no app, or an app whose search path lacks conf/train/ (evaluate.py): compose
             # from conf/train/ on its own and give the app its Hydra back
@@ -349,7 +391,7 @@ def load_env_config(name: str = "zero_noise", overrides: list[str] | None = None
             gh.clear()
             try:
                 with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-                    cfg = compose(config_name=f"env/{name}", overrides=ov)
+                    cfg = compose(config_name="environment", overrides=ov)
             finally:
                 if saved is not None:
                     GlobalHydra.instance().initialize(saved)

@@ -46,10 +46,11 @@ def code_version() -> str:
         return "unknown"
 
 
-def dataset_dir(root: str | os.PathLike, env_name: str, split: str) -> Path:
+def dataset_dir(root: str | os.PathLike, env_name: str, split: str, scene: str) -> Path:
+    """`<root>/<scene variant>/<noise level>/<split>`: the two scenes' datasets never mix."""
     if split not in SPLITS:
         raise DatasetError(f"unknown split {split!r}; valid: {', '.join(SPLITS)}")
-    return Path(root) / env_name / split
+    return Path(root) / scene / env_name / split
 
 
 def _checksum(folder: Path) -> dict[str, str]:
@@ -155,6 +156,15 @@ class ExpertDataset:
     @property
     def n_episodes(self) -> int:
         return int(self.meta["n_episodes"])
+
+    def identity(self) -> dict:
+        """What a result records of the data it was trained on: the config fingerprint and one
+        sha256 over the files' checksums (equal only for byte-identical data)."""
+        files = json.dumps(self.meta.get("checksum", {}), sort_keys=True).encode()
+        return {"fingerprint": self.meta.get("fingerprint"),
+                "checksum": hashlib.sha256(files).hexdigest(),
+                "scene": self.meta.get("scene", self.meta.get("config", {}).get("scene", {}).get("variant")),
+                "episodes": self.n_episodes}
 
     def episode_slices(self) -> list[slice]:
         ends = np.cumsum(self.meta["lengths"])

@@ -146,7 +146,7 @@ def ensure_dataset(cfg, split: str, n: int, root="data/datasets", originals="dat
 
     Safe under concurrent jobs: the first takes the generation lock and builds, the others
     wait on it and then find the finished folder. Returns True when this call generated."""
-    out = dataset_dir(root, cfg.name, split)
+    out = dataset_dir(root, cfg.name, split, cfg.scene.variant)
     if (out / "meta.json").exists():
         return False
     with generation_lock(out, lock_timeout_s):
@@ -165,7 +165,7 @@ def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data
     again continues where it stopped. Failed episodes are replaced by the next seeds (the set
     stays a pure function of `seed`). Returns the summary (also saved beside the dataset).
     Holds the generation lock of the dataset folder while it works."""
-    with generation_lock(dataset_dir(root, cfg.name, split), lock_timeout_s):
+    with generation_lock(dataset_dir(root, cfg.name, split, cfg.scene.variant), lock_timeout_s):
         return _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress)
 
 
@@ -175,7 +175,7 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
 
     if n <= 0:
         raise ValueError(f"n must be >= 1 (episodes to generate), got {n}")
-    out = dataset_dir(root, cfg.name, split)
+    out = dataset_dir(root, cfg.name, split, cfg.scene.variant)
     if out.exists():
         raise DatasetError(f"{out} already exists; load it, or delete it to regenerate")
     fp_demo, fp_data = config_fingerprint(cfg), config_fingerprint(cfg, with_noise=True)
@@ -235,7 +235,7 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
     lengths = np.array([r["length"] for r in attempted if r["length"]])
     wall = time.perf_counter() - t0
     summary = {
-        "env": cfg.name, "split": split, "episodes": n, "attempted": len(attempted),
+        "env": cfg.name, "scene": cfg.scene.variant, "split": split, "episodes": n, "attempted": len(attempted),
         "success_rate": float(np.mean([r["success"] for r in attempted])),
         "return_mean": float(rets.mean()), "return_se": json_number(mean_se(rets.tolist())[1]),
         "length_mean": float(lengths.mean()), "length_min": int(lengths.min()),
@@ -243,7 +243,7 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
         "resumed_episodes": len(done_before),
     }
     meta = {
-        "env": cfg.name, "split": split, "fingerprint": fp_data, "demo_fingerprint": fp_demo,
+        "env": cfg.name, "scene": cfg.scene.variant, "split": split, "fingerprint": fp_data, "demo_fingerprint": fp_demo,
         "config": dataclasses.asdict(cfg), "seed": seed, "demo_seeds": [demo_seed(seed, split, i) for i in good],
         "episode_indices": good, "imported": imported is not None,
         "lengths": [int(len(e["action"])) for e in episodes],
@@ -260,12 +260,12 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
 
 
 def main(argv=None) -> None:
-    """`python -m bimanual.demos env=high_noise n=200 [n_val=50 workers=2 seed=0 ...]`."""
+    """`python -m bimanual.demos env=high_noise [scene=reference] n=200 [n_val=50 workers=2 ...]`."""
     from bimanual import cli
 
     cfg = cli.compose_args(CONF_ROOT / "demos", "python -m bimanual.demos", __doc__, argv,
-                           check=lambda c: load_env_config(str(c.env)))
-    env_cfg = load_env_config(str(cfg.env))
+                           check=lambda c: load_env_config(str(c.env), scene=str(c.scene)))
+    env_cfg = load_env_config(str(cfg.env), scene=str(cfg.scene))
     imported = load_demos(cfg.import_path) if cfg.import_path else None
     try:
         for split, n in (("train", cfg.n), ("val", cfg.n_val)):

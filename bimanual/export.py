@@ -115,7 +115,8 @@ FORMATS = {"robomimic": write_robomimic}
 
 def export(env: str, out: str | os.PathLike, fmt: str = "robomimic", split: str = "train",
            root: str | os.PathLike = "data/datasets", overwrite: bool = False,
-           valid_fraction: float = 0.1, split_seed: int = 0, verify: bool = True) -> Path:
+           valid_fraction: float = 0.1, split_seed: int = 0, verify: bool = True,
+           scene: str = "reference") -> Path:
     """Export the dataset of (env, split) under `root` to `out`; returns the written path.
     Checks are done before anything is read or written; `out` appears only when complete."""
     if fmt not in FORMATS:
@@ -125,11 +126,11 @@ def export(env: str, out: str | os.PathLike, fmt: str = "robomimic", split: str 
         raise ExportError(f"{out} already exists; pass overwrite=true to replace it")
     if out.is_dir():
         raise ExportError(f"{out} is a directory; give a file path, e.g. {out / f'{env}.hdf5'}")
-    folder = dataset_dir(root, env, split)
+    folder = dataset_dir(root, env, split, scene)
     if not (folder / "meta.json").exists():
         n = "n=200" if split == "train" else "n=200 n_val=50"
         raise DatasetError(f"no dataset at {folder}; generate it with "
-                           f"`python -m bimanual.demos env={env} {n}`")
+                           f"`python -m bimanual.demos env={env} scene={scene} {n}`")
     ds = load_dataset(folder, verify=verify)
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(out) as tmp:
@@ -145,7 +146,7 @@ def main(argv=None) -> None:
     try:
         path = export(str(cfg.env), str(cfg.out), str(cfg.format), str(cfg.split), cfg.root,
                       bool(cfg.overwrite), float(cfg.valid_fraction), int(cfg.split_seed),
-                      bool(cfg.verify))
+                      bool(cfg.verify), str(cfg.scene))
     except (ExportError, DatasetError, OSError) as err:
         cli.fail(str(err))
     print(f"wrote {path}")

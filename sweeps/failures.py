@@ -88,7 +88,7 @@ def analyse_run(run_dir: Path) -> dict:
     cfg = OmegaConf.load(run_dir / "config.yaml")
     best = checkpoint.load(run_dir / "best.pt")["evaluation"]
     samples = np.load(run_dir / "best_rollouts.npz")
-    expert = load_dataset(dataset_dir(cfg.data.root, cfg.env.name, "train"),
+    expert = load_dataset(dataset_dir(cfg.data.root, cfg.env.name, "train", cfg.env.scene.variant),
                           n_episodes=int(cfg.demos), verify=False)
     out = analyse(samples["observation"], samples["rollout"], best["successes"],
                   expert.data["observation"].numpy())

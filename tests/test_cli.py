@@ -33,7 +33,8 @@ def test_train_help_is_short_and_shows_only_train_choices():
     examples = [ln for ln in lines if ln.strip().startswith("python train.py")]
     assert len(examples) >= 6
     groups = [ln.split()[0] for ln in text.split("choices")[1].split("settings")[0].splitlines()[1:] if ln.strip()]
-    assert groups == ["algo", "budget", "env", "experiment", "hparams_search", "hydra/launcher", "logger", "tuned"]
+    assert groups == ["algo", "budget", "env", "experiment", "hparams_search", "hydra/launcher", "logger", "scene",
+                      "tuned"]
     assert re.search(r"^  env +high_noise\|low_noise\|zero_noise\* ", text, re.M)  # no `base`
     for other in ("evaluate", "video", "report", "dashboard", "export", "sensitivity", "budget/cpu"):
         assert not re.search(rf"^  {other}\b", text, re.M), other
@@ -41,7 +42,7 @@ def test_train_help_is_short_and_shows_only_train_choices():
 
 def test_other_entry_points_configs_are_outside_train_search_path():
     assert sorted(p.name for p in CONF_DIR.iterdir() if p.is_dir()) == [
-        "algo", "budget", "env", "experiment", "hparams_search", "hydra", "logger", "tuned"]
+        "algo", "budget", "env", "experiment", "hparams_search", "hydra", "logger", "scene", "tuned"]
     for tool in ("evaluate", "video", "report", "dashboard", "export", "hp_analysis", "demos"):
         assert (CONF_ROOT / tool / "config.yaml").exists(), tool
     assert sorted(p.stem for p in (CONF_ROOT / "sensitivity").glob("*.yaml")) == [

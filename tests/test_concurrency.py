@@ -51,7 +51,7 @@ def test_two_processes_on_one_missing_dataset_both_succeed_with_identical_data(t
     assert all(p.returncode == 0 for p in procs), outs
     made = sorted(json.loads(o.strip().splitlines()[-1])["generated"] for o, _ in outs)
     assert made == [False, True]  # exactly one generated, the other waited and loaded
-    folder = dataset_dir(root, "zero_noise", "train")
+    folder = dataset_dir(root, "zero_noise", "train", "reference")
     data = load_dataset(folder).data
     again = load_dataset(folder).data
     assert torch.equal(data["action"], again["action"])
@@ -61,7 +61,7 @@ def test_two_processes_on_one_missing_dataset_both_succeed_with_identical_data(t
 
 
 def test_a_live_holder_times_out_with_a_message_naming_the_lock(tmp_path):
-    folder = dataset_dir(tmp_path / "ds", "zero_noise", "train")
+    folder = dataset_dir(tmp_path / "ds", "zero_noise", "train", "reference")
     holder = _python(HOLD, folder, wait=False)
     try:
         assert holder.stdout.readline().strip() == "held"
@@ -76,7 +76,7 @@ def test_a_live_holder_times_out_with_a_message_naming_the_lock(tmp_path):
 
 
 def test_a_killed_holder_never_blocks(tmp_path):
-    folder = dataset_dir(tmp_path / "ds", "zero_noise", "train")
+    folder = dataset_dir(tmp_path / "ds", "zero_noise", "train", "reference")
     holder = _python(HOLD, folder, wait=False)
     assert holder.stdout.readline().strip() == "held"
     holder.send_signal(signal.SIGKILL)
@@ -93,13 +93,13 @@ def test_a_generation_killed_midway_leaves_no_dataset(tmp_path):
     root, orig = tmp_path / "ds", tmp_path / "orig"
     code = ENSURE.replace('"train", 1,', '"train", 3,')
     proc = _python(code, root, orig, 300, wait=False)
-    parts = dataset_dir(root, "zero_noise", "train").parent
+    parts = dataset_dir(root, "zero_noise", "train", "reference").parent
     deadline = time.time() + 120
     while not list(parts.glob(".train.parts-*/episode_*.npz")) and time.time() < deadline:
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    folder = dataset_dir(root, "zero_noise", "train")
+    folder = dataset_dir(root, "zero_noise", "train", "reference")
     assert not (folder / "meta.json").exists()
     with pytest.raises(DatasetError, match="no dataset"):
         load_dataset(folder)

@@ -18,12 +18,26 @@ def test_levels():
     assert env_levels() == ["high_noise", "low_noise", "zero_noise"]
 
 
-def test_simulation_yaml_covers_the_whole_schema():
-    base = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "simulation.yaml"))
+def _leaves(keys):
+    return {k for k in keys if not any(o.startswith(k + ".") for o in keys)}
+
+
+def test_simulation_yaml_and_each_scene_variant_cover_the_whole_schema():
+    """Every value shared by the variants is in simulation.yaml, every other one in each
+    variant's file, and nothing is in both (one home per setting)."""
+    base = _leaves(_keys(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "simulation.yaml"))))
     schema = OmegaConf.to_container(OmegaConf.structured(EnvConfig))
     for k in ("noise", "name"):
         schema.pop(k)
-    assert _keys(base) == _keys(schema)
+    variants = {}
+    for path in sorted((CONF_DIR / "scene").glob("*.yaml")):
+        assert path.read_text().startswith("# @package env.scene")
+        keys = _keys(OmegaConf.to_container(OmegaConf.load(path)), "scene.")
+        variants[path.stem] = _leaves(keys)
+    assert set(variants) == {"reference", "realistic"}
+    assert variants["reference"] == variants["realistic"]  # the same keys, other values
+    assert not base & variants["reference"]
+    assert base | variants["reference"] == _leaves(_keys(schema))
 
 
 def test_levels_differ_only_in_noise():

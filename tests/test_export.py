@@ -23,7 +23,7 @@ def root(tmp_path_factory):
 @pytest.mark.slow
 def test_layout_counts_and_exact_values(root, tmp_path):
     out = export("zero_noise", tmp_path / "out.hdf5", root=root)
-    ds = load_dataset(root / "zero_noise" / "train")
+    ds = load_dataset(root / "reference" / "zero_noise" / "train")
     td = ds.data
     with h5py.File(out, "r") as f:
         data = f["data"]

@@ -70,7 +70,7 @@ def test_holes_lie_over_pins_in_the_adapters_frames(sim, cfg):
 
 
 def test_adapter_mass_and_friction_only_grasp(sim, cfg):
-    assert sim.model.body_mass[sim.object_body] == pytest.approx(0.113)
+    assert sim.model.body_mass[sim.object_body] == pytest.approx(cfg.scene.hole_adapter.mass)
     # no weld or connect constraint: the grasp is friction only
     eq_types = set(sim.model.eq_type.tolist())
     assert eq_types <= {int(mujoco.mjtEq.mjEQ_JOINT)}

@@ -10,7 +10,8 @@ from bimanual.scene.robot import ARMS, BimanualRobot
 
 
 class Scene:
-    """The assembled world: arena with the robot, the welded peg adapter and the free hole adapter."""
+    """The assembled world: arena with the robot, the peg adapter (welded or free, as the
+    variant says) and the free hole adapter."""
 
     def __init__(self, cfg: SceneConfig):
         self.cfg = cfg
@@ -24,6 +25,7 @@ class Scene:
         frame = self.arena.attach(self.pegs)
         frame.pos = peg.pos
         frame.quat = [math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
+        self.peg_joint = frame.add("freejoint", name="peg_adapter") if peg.free else None
         self.hole_frame = self.arena.attach(self.holes)
         self.hole_joint = self.hole_frame.add("freejoint", name="hole_adapter")
 

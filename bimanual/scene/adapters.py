@@ -1,6 +1,7 @@
 """The two adapters of the insertion task, built from primitives and procedural convex meshes.
 
-PegAdapter: welded plate, four stands and four chamfered pins (Ø10 mm).
+PegAdapter: a plate, four stands and four chamfered pins (Ø10 mm); welded to the world or free
+on the floor, as the scene's variant says.
 HoleAdapter: a light bar with two handles and four flaps, each flap a ring of convex boxes
 around an Ø11 mm hole, so MuJoCo collides with a real hole (1 mm diametral clearance).
 """
@@ -12,7 +13,7 @@ import numpy as np
 from dm_control import composer, mjcf
 
 from bimanual.config import HoleAdapterConfig, PegAdapterConfig
-from bimanual.scene.collision import ENVIRONMENT, OBJECT
+from bimanual.scene.collision import ENVIRONMENT, OBJECT, contact_attributes
 
 
 def pin_vertices(cfg: PegAdapterConfig) -> np.ndarray:
@@ -40,7 +41,9 @@ class PegAdapter(composer.Entity):
         sx, sy, sz = cfg.plate_size
         top = sz
         body = model.worldbody.add("body", name="body")
-        common = dict(friction=cfg.friction, rgba=[0.55, 0.55, 0.6, 1], **ENVIRONMENT)
+        if cfg.free:  # a welded body's inertia plays no part (and would change the model)
+            body.add("inertial", pos=[0, 0, 0], mass=cfg.mass, diaginertia=cfg.inertia)
+        common = dict(rgba=[0.55, 0.55, 0.6, 1], **contact_attributes(cfg.contact), **ENVIRONMENT)
         body.add("geom", name="plate", type="box", size=[sx / 2, sy / 2, sz / 2],
                  pos=[0, 0, sz / 2], **common)
         mesh = model.asset.add("mesh", name="pin", vertex=pin_vertices(cfg).ravel().tolist())
@@ -90,12 +93,14 @@ class HoleAdapter(composer.Entity):
         self._mjcf_root = model
         body = model.worldbody.add("body", name="body")
         bx, by, bz = cfg.bar_size
-        # an explicit inertial: the plastic part is light and long (COM at the bar's centre)
-        ixx = cfg.mass * (by ** 2 + bz ** 2) / 12
-        iyy = cfg.mass * (bx ** 2 + bz ** 2) / 12
-        izz = cfg.mass * (bx ** 2 + by ** 2) / 12
-        body.add("inertial", pos=[0, 0, bz / 2], mass=cfg.mass, diaginertia=[ixx, iyy, izz])
-        common = dict(friction=cfg.friction, solref=cfg.solref, rgba=[0.2, 0.6, 0.3, 1], **OBJECT)
+        # an explicit inertial: given, or that of the light, long plastic bar about its centre
+        inertia = cfg.inertia if cfg.inertia is not None else [
+            cfg.mass * (by ** 2 + bz ** 2) / 12, cfg.mass * (bx ** 2 + bz ** 2) / 12,
+            cfg.mass * (bx ** 2 + by ** 2) / 12]
+        com = cfg.com if cfg.com is not None else [0, 0, bz / 2]
+        body.add("inertial", pos=com, mass=cfg.mass, diaginertia=inertia)
+        common = dict(rgba=[0.2, 0.6, 0.3, 1], **contact_attributes(cfg.contact), **OBJECT)
+        ring = dict(common, **contact_attributes(cfg.hole_contact))
         body.add("geom", name="bar", type="box", size=[bx / 2, by / 2, bz / 2], pos=[0, 0, bz / 2],
                  **common)
         hx, hy, hz = cfg.handle_size
@@ -109,7 +114,7 @@ class HoleAdapter(composer.Entity):
             for j, (p, s, yaw) in enumerate(hole_ring_boxes(cfg)):
                 self.hole_geoms.append(body.add(
                     "geom", name=f"flap{i}_{j}", type="box", size=s,
-                    pos=[x + p[0], y + p[1], p[2]], euler=[0, 0, yaw], **common))
+                    pos=[x + p[0], y + p[1], p[2]], euler=[0, 0, yaw], **ring))
         self.body = body
 
     @property

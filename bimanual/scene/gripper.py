@@ -7,12 +7,12 @@ from __future__ import annotations
 
 from dm_control import composer, mjcf
 
-from bimanual.config import GripperConfig
-from bimanual.scene.collision import ROBOT, VISUAL
+from bimanual.config import ContactConfig, GripperConfig
+from bimanual.scene.collision import ROBOT, VISUAL, contact_attributes
 
 
 class Gripper(composer.Entity):
-    def _build(self, cfg: GripperConfig, name: str = "gripper"):
+    def _build(self, cfg: GripperConfig, pad_contact: ContactConfig, name: str = "gripper"):
         self._cfg = cfg
         model = mjcf.RootElement(model=name)
         self._mjcf_root = model
@@ -40,8 +40,7 @@ class Gripper(composer.Entity):
                        rgba=[0.3, 0.3, 0.3, 1], **VISUAL)
             self.pads.append(finger.add(
                 "geom", name=f"pad_{side}", type="box", size=pad, mass=1e-3,
-                friction=cfg.pad_friction, solref=cfg.pad_solref, solimp=cfg.pad_solimp,
-                condim=cfg.pad_condim, rgba=[0.1, 0.5, 0.8, 1], **ROBOT,
+                rgba=[0.1, 0.5, 0.8, 1], **contact_attributes(pad_contact), **ROBOT,
             ))
             self.fingers.append(joint)
         model.equality.add("joint", name="couple", joint1=self.fingers[1], joint2=self.fingers[0],

@@ -40,7 +40,7 @@ class BimanualRobot(composer.Entity):
             ]
             self.flanges[side] = flange
             site = flange.add("site", name=f"{side}_tool", quat=[0.70710678, 0, -0.70710678, 0])
-            g = Gripper(gripper, name=f"{side}_gripper")
+            g = Gripper(gripper, getattr(gripper.pad_contact, side), name=f"{side}_gripper")
             self.attach(g, site)
             self.grippers[side] = g
 

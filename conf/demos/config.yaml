@@ -1,5 +1,6 @@
-# `python -m bimanual.demos env=<level> n=<episodes>`: original demos + expert datasets.
+# `python -m bimanual.demos env=<level> [scene=<variant>] n=<episodes>`: original demos + expert datasets.
 env: zero_noise  # noise level: conf/train/env/<env>.yaml (zero_noise | low_noise | high_noise)
+scene: reference # scene variant: conf/train/scene/<scene>.yaml (reference | realistic)
 
 n: 200          # training episodes (successful expert episodes kept)
 n_val: 50       # validation episodes (own seeds); 0 to skip

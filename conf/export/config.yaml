@@ -1,7 +1,8 @@
 # `python -m bimanual.export env=<level> format=robomimic out=<path> [overwrite=false] [split=train]`:
 # write an expert dataset in another project's file layout. Its own config directory, so that
 # `env=` is a plain level name (the dataset to read), not the env config group.
-env: zero_noise       # noise level: the dataset data/datasets/<env>/<split>/
+env: zero_noise       # noise level: the dataset data/datasets/<scene>/<env>/<split>/
+scene: reference      # scene variant (reference | realistic)
 split: train          # train | val
 format: robomimic     # robomimic (HDF5); see bimanual/export.py
 out: ???              # output file, e.g. exports/zero_noise_train.hdf5

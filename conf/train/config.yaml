@@ -9,6 +9,7 @@ defaults:
   - budget@algo: ${budget}/${algo}
   - logger: default      # csv + tensorboard + offline wandb
   - env: zero_noise      # noise level of the task
+  - scene: reference     # grasp physics: the reference's, or a realistic one
   - experiment: null     # a preset of the paper's protocol
   - hparams_search: null # with -m: an Optuna study
 

@@ -1,15 +1,14 @@
-# Shared by every noise level: scene, controller, task, expert.
+# Shared by every noise level and both scene variants: scene, controller, task, expert.
+# The contact and inertial values that tell the variants apart live in scene/<variant>.yaml.
 # Typed and validated by bimanual/config.py (the schema); change numbers here.
 scene:
   physics:
     timestep: 0.003
     n_substeps: 3
     solver: Newton
-    cone: elliptic
     impratio: 10.0
     iterations: 100
     ls_iterations: 50
-    tolerance: 1.0e-08
     noslip_iterations: 0
     gravity: [0.0, 0.0, -9.81]
   torso: {column_height: 0.51, column_radius: 0.09, mass: 20.0, armature: 0.1}
@@ -48,13 +47,7 @@ scene:
     flange_to_pad_centre: 0.15
     body_radius: 0.035
     body_length: 0.09
-    body_mass: 0.6
-    finger_mass: 0.05
     finger_damping: 5.0
-    pad_friction: [1.0, 0.02, 0.001]
-    pad_solref: [0.005, 1.0]
-    pad_solimp: [0.95, 0.99, 0.001, 0.5, 2.0]
-    pad_condim: 4
     close_force: 20.0
     open_force: -10.0
     max_force: 60.0
@@ -75,9 +68,7 @@ scene:
     - [0.0925, -0.13]
     - [-0.0925, 0.33]
     - [-0.0925, -0.33]
-    friction: [0.5, 0.005, 0.0001]
   hole_adapter:
-    mass: 0.113
     bar_size: [0.15, 0.7, 0.013]
     handle_size: [0.09, 0.01, 0.05]
     handle_z: 0.01
@@ -92,8 +83,6 @@ scene:
     - [0.0925, -0.13]
     - [-0.0925, 0.33]
     - [-0.0925, -0.33]
-    friction: [0.5, 0.005, 0.0001]
-    solref: [0.005, 1.0]
   render_width: 320
   render_height: 240
 controller:
