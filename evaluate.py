@@ -43,6 +43,8 @@ def load_run(run_dir: Path, ckpt: str):
     if not cfg_path.exists():
         raise ConfigError(f"{cfg_path} does not exist: run=<dir> must be a run directory of train.py")
     if not ckpt_path.exists():
+        if (run_dir / "results.json").exists():
+            raise ConfigError(record_without_policy(run_dir, CKPTS[ckpt]))
         raise ConfigError(f"{ckpt_path} does not exist: this run has no {ckpt!r} checkpoint yet "
                           f"(best.pt is written at its first evaluation)")
     run_cfg = OmegaConf.load(cfg_path)
@@ -60,6 +62,18 @@ def load_run(run_dir: Path, ckpt: str):
     # with the code that made it (None for checkpoints from before code was recorded)
     stored = {**stored, "code": state.get("code")}
     return run_cfg, ckpt_path, state["acting" if ckpt == "best" else "algo"], stored
+
+
+def record_without_policy(run_dir: Path, name: str) -> str:
+    """What a finished run's record without `name` is, and how to get its policy."""
+    import json
+
+    res = json.loads((run_dir / "results.json").read_text())
+    overrides = " ".join(res.get("overrides") or [])
+    return (f"{run_dir} is the record of a finished run (results.json, config.yaml, "
+            f"best_rollouts.npz) without its policy ({name}): records keep best.pt only when "
+            f"it is under 5 MB and never checkpoint.pt. Get the policy by training it again "
+            f"with the same command, `python train.py {overrides}`.".replace("  ", " "))
 
 
 def why_not(stored: dict, code: dict, computed_on: dict) -> list[str]:
@@ -122,7 +136,8 @@ def evaluate(cfg: DictConfig) -> dict:
     algo, run_cfg, train_env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt),
                                                                    cfg.device)
     starts = str(cfg.eval.starts or run_cfg.eval.starts)
-    eval_env_cfg = train_env_cfg if cfg.env is None else load_env_config(str(cfg.env))
+    eval_env_cfg = (train_env_cfg if cfg.env is None else
+                    load_env_config(str(cfg.env), scene=train_env_cfg.scene.variant))
     demos = start_demos(run_cfg, train_env_cfg, dataset, starts)  # shared by all noise levels
     rollouts = int(cfg.rollouts or run_cfg.eval.rollouts)
     run_workers = int(run_cfg.eval.get("workers", 1))  # runs from before eval.workers: 1

@@ -3,8 +3,9 @@
     python -m sweeps.records outputs/runs results/cpu [--only bc/zero_noise/cpu]
 
 A record is what the report needs to regenerate its numbers without training:
-`results.json`, `config.yaml` and `best_rollouts.npz` (stored compressed); checkpoints, logs and
-videos stay behind. Unfinished runs are skipped; a record already there is replaced only when
+`results.json`, `config.yaml` and `best_rollouts.npz` (stored compressed), plus the best
+evaluation's policy `best.pt` when it is under 5 MB, so that `evaluate.py` and `video.py` work
+on the record; the resumable checkpoint, logs and videos stay behind. Unfinished runs are skipped; a record already there is replaced only when
 its run has changed. `python -m sweeps.report runs=results/cpu` then works on the copies.
 """
 from __future__ import annotations
@@ -16,6 +17,8 @@ from pathlib import Path
 import numpy as np
 
 FILES = ("results.json", "config.yaml")
+POLICY = "best.pt"
+POLICY_MAX_BYTES = 5 * 1024 * 1024  # larger policies (Diffusion's U-Net) stay with the run
 
 
 def copy_record(run: Path, dest: Path) -> bool:
@@ -33,6 +36,12 @@ def copy_record(run: Path, dest: Path) -> bool:
     if samples.exists() and (changed or not (dest / samples.name).exists()):
         with np.load(samples) as data, atomic_write(dest / samples.name) as tmp:
             np.savez_compressed(tmp, **{k: data[k] for k in data.files})
+    policy, kept = run / POLICY, dest / POLICY
+    if policy.exists() and policy.stat().st_size < POLICY_MAX_BYTES:
+        if not kept.exists() or kept.read_bytes() != policy.read_bytes():
+            with atomic_write(kept) as tmp:
+                shutil.copyfile(policy, tmp)
+            changed = True
     return changed
 
 

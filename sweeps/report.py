@@ -237,6 +237,18 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
         page.links([csv, md, tex])
         echo += [norm.caption, norm.markdown()]
 
+    per_eval = tables.evaluation_rows(runs)
+    if per_eval:
+        grid = tables.evaluation_grid(per_eval, budget)
+        page.heading("Every evaluation of every run", 3)
+        page.grid(grid)
+        md = tdir / f"evaluations_{b}.md"
+        md.write_text(f"{grid.caption}\n\n{grid.markdown()}")
+        flat = [dict({k: v for k, v in r.items() if k != "successes"}, eval_index=k + 1,
+                     success_pct=v) for r in per_eval for k, v in enumerate(r["successes"])]
+        page.links([tables.write_csv(tdir / f"evaluations_{b}.csv", flat), md])
+        echo += [grid.caption, grid.markdown()]
+
     sens = tables.sensitivity_table(runs, s)
     if sens:
         grid = tables.sensitivity_grid(sens)

@@ -549,6 +549,35 @@ class Grid:
         return "\n".join(lines) + "\n"
 
 
+def evaluation_rows(runs: list[Run]) -> list[dict]:
+    """Every evaluation's success of every training run, its mean over the evaluations and
+    the best one (by mean return, the one the tables report): how much a run swings."""
+    out = []
+    for r in sorted((r for r in runs if r.kind == "training"),
+                    key=lambda r: (series_sort_key((r.algorithm, r.variant)), env_sort_key(r.env),
+                                   r.demos, r.seed)):
+        succ = [100.0 * float(e["success_rate"]) for e in r.evaluations]
+        out.append(dict(algorithm=r.algorithm, variant=r.variant, env=r.env, demos=r.demos,
+                        seed=r.seed, successes=succ, mean_success=float(np.mean(succ)),
+                        best_eval=r.best_index + 1, best_success=succ[r.best_index],
+                        best_return=float(r.best["return_mean"])))
+    return out
+
+
+def evaluation_grid(rows: list[dict], budget: str) -> "Grid":
+    n = max(len(r["successes"]) for r in rows)
+    header = (["Alg.", "variant", "env", "N.T.", "seed"] + [f"eval {k + 1}" for k in range(n)]
+              + ["mean", "best (by return)"])
+    body = [[ALGO_NAMES.get(r["algorithm"], r["algorithm"]), r["variant"] or "-", r["env"],
+             str(r["demos"]), str(r["seed"])]
+            + [f"{v:.0f}" for v in r["successes"]] + [""] * (n - len(r["successes"]))
+            + [f"{r['mean_success']:.0f}", f"{r['best_success']:.0f} (eval {r['best_eval']})"]
+            for r in rows]
+    return Grid(header, body, f"Success (%) at every evaluation of every training run, its mean "
+                              f"over the evaluations and at the best evaluation by mean return "
+                              f"(what the tables report), budget={budget}.")
+
+
 def write_csv(path: Path, records: list[dict], fields=None) -> Path:
     fields = list(fields or (records[0].keys() if records else []))
     with open(path, "w", newline="") as fh:

@@ -60,6 +60,15 @@ def protocol_keys() -> frozenset[str]:
     return frozenset(keys - {"run_tag"} | {"hparams_search", "study", "trial", "sensitivity"})
 
 
+@functools.lru_cache(maxsize=1)
+def default_choices() -> frozenset[str]:
+    """`group=option` for each group's default in `conf/train/config.yaml` (`scene=reference`):
+    naming the default on the command line is the protocol setting, not a variant."""
+    conf = yaml.safe_load((ROOT / "conf" / "train" / "config.yaml").read_text())
+    return frozenset(f"{k}={v}" for d in conf["defaults"] if isinstance(d, dict)
+                     for k, v in d.items() if isinstance(v, str) and "$" not in v)
+
+
 NON_VARIANT_PREFIXES = ("data.", "hydra.", "hydra/", "hparams_search.")
 DESIGN_ROW = "sensitivity.row"  # the row of a design; its other keys (perturbation) are variants
 
@@ -74,7 +83,8 @@ def variant_of(overrides: list[str] | None, run_tag: str = "", kind: str = "trai
     keep = []
     for o in overrides or []:
         key = override_key(o)
-        if key in protocol_keys() or key == DESIGN_ROW or key.startswith(NON_VARIANT_PREFIXES):
+        if (key in protocol_keys() or key == DESIGN_ROW or key.startswith(NON_VARIANT_PREFIXES)
+                or o.lstrip("+") in default_choices()):
             continue
         if kind == "trial" and key.startswith("algo."):
             continue  # a trial's algo.* values are its search point, not a variant

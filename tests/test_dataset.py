@@ -33,7 +33,7 @@ def built(tmp_path_factory, originals):
 def test_dataset_layout_and_alignment(built):
     cfg, root, summary = built
     assert summary["success_rate"] == 1.0 and summary["episodes"] == 2
-    ds = load_dataset(root / "low_noise" / "train", expect_fingerprint=config_fingerprint(cfg, True))
+    ds = load_dataset(root / "reference" / "low_noise" / "train", expect_fingerprint=config_fingerprint(cfg, True))
     td = ds.data
     for key in ("observation", "action", "episode", ("next", "observation"), ("next", "reward"),
                 ("next", "done")):
@@ -46,23 +46,23 @@ def test_dataset_layout_and_alignment(built):
         assert bool(td["next", "done"][sl][-1]) and not td["next", "done"][sl][:-1].any()
     meta = ds.meta
     assert meta["code_version"] and meta["demo_seeds"] == [demo_seed(0, "train", i) for i in (0, 1)]
-    assert json.loads((root / "low_noise" / "train" / "summary.json").read_text())["episodes"] == 2
+    assert json.loads((root / "reference" / "low_noise" / "train" / "summary.json").read_text())["episodes"] == 2
 
 
 @pytest.mark.slow
 def test_first_n_episodes_and_too_many(built):
     _, root, _ = built
-    one = load_dataset(root / "low_noise" / "train", n_episodes=1)
+    one = load_dataset(root / "reference" / "low_noise" / "train", n_episodes=1)
     assert one.n_episodes == 1 and set(one.data["episode"].tolist()) == {0}
     with pytest.raises(DatasetError, match="holds 2"):
-        load_dataset(root / "low_noise" / "train", n_episodes=3)
+        load_dataset(root / "reference" / "low_noise" / "train", n_episodes=3)
 
 
 @pytest.mark.slow
 def test_wrong_config_and_missing_dataset(built, tmp_path):
     _, root, _ = built
     with pytest.raises(DatasetError, match="another scene/controller/task/expert config"):
-        load_dataset(root / "low_noise" / "train",
+        load_dataset(root / "reference" / "low_noise" / "train",
                      expect_fingerprint=config_fingerprint(load_env_config("high_noise"), True))
     with pytest.raises(DatasetError, match="no dataset"):
         load_dataset(tmp_path / "nothing")
@@ -71,10 +71,10 @@ def test_wrong_config_and_missing_dataset(built, tmp_path):
 @pytest.mark.slow
 def test_existing_dataset_is_never_overwritten(built, originals):
     cfg, root, _ = built
-    before = (root / "low_noise" / "train" / "meta.json").read_text()
+    before = (root / "reference" / "low_noise" / "train" / "meta.json").read_text()
     with pytest.raises(DatasetError, match="already exists"):
         build_dataset(cfg, "train", 2, root, originals, workers=1, progress=False)
-    assert (root / "low_noise" / "train" / "meta.json").read_text() == before
+    assert (root / "reference" / "low_noise" / "train" / "meta.json").read_text() == before
 
 
 @pytest.mark.slow
@@ -82,7 +82,7 @@ def test_corruption_is_detected(built, tmp_path):
     import shutil
     _, root, _ = built
     copy = tmp_path / "copy"
-    shutil.copytree(root / "low_noise" / "train", copy)
+    shutil.copytree(root / "reference" / "low_noise" / "train", copy)
     target = next(p for p in (copy / "data").rglob("*.memmap"))
     raw = bytearray(target.read_bytes())
     raw[len(raw) // 2] ^= 0xFF
@@ -97,10 +97,10 @@ def test_corruption_is_detected(built, tmp_path):
 @pytest.mark.slow
 def test_generation_is_deterministic_and_resumable(built, originals, tmp_path):
     cfg, root, _ = built
-    ref = load_dataset(root / "low_noise" / "train").data
+    ref = load_dataset(root / "reference" / "low_noise" / "train").data
     # a "killed" run: episode 0 finished as a part, then the same command starts again
     _worker_init(cfg)
-    parts = tmp_path / "low_noise" / f".train.parts-{config_fingerprint(cfg, True)}"
+    parts = tmp_path / "reference" / "low_noise" / f".train.parts-{config_fingerprint(cfg, True)}"
     parts.mkdir(parents=True)
     demo_dir = originals / config_fingerprint(cfg) / "train"
     _work(dict(index=0, demo_seed=demo_seed(0, "train", 0), imported=None,
@@ -109,7 +109,7 @@ def test_generation_is_deterministic_and_resumable(built, originals, tmp_path):
                episode_path=str(parts / "episode_00000.npz")))
     summary = build_dataset(cfg, "train", 2, tmp_path, originals, seed=0, workers=1, progress=False)
     assert summary["resumed_episodes"] == 1
-    again = load_dataset(tmp_path / "low_noise" / "train").data
+    again = load_dataset(tmp_path / "reference" / "low_noise" / "train").data
     assert torch.equal(ref["observation"], again["observation"])
     assert torch.equal(ref["action"], again["action"])
 

@@ -198,3 +198,26 @@ def test_citations_are_found():
             "[anchor](training.md#budgets)\n"
             "seed_scheme 1; `python -m bimanual.demos n=200`; deadline; 0.5 ms\n")
     assert citations(fine) == []
+
+
+def readme_smoke_lines() -> list[str]:
+    """The log lines the README shows for `train.py experiment=smoke` (timestamps cut)."""
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Your first run in one minute", 1)[1].split("```\n[train]", 1)[1]
+    return [ln for ln in ("[train]" + block.split("```", 1)[0]).splitlines()
+            if ln.startswith("[train][INFO] - eval")]
+
+
+@pytest.mark.slow
+def test_the_readmes_smoke_output_is_what_the_code_prints(tmp_path):
+    """The README's example output comes from a real run of this code: the same command, in
+    a clean data folder, prints the same evaluation lines."""
+    from helpers import train
+
+    shown = readme_smoke_lines()
+    assert len(shown) == 2
+    r = train([f"hydra.run.dir={tmp_path}/run"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    # the progress bar shares the terminal line: find the log lines anywhere in the output
+    printed = re.findall(r"\[train\]\[INFO\] - eval [^\r\n]*", r.stdout + r.stderr)
+    assert printed == shown

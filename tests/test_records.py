@@ -23,3 +23,22 @@ def test_records_are_copied_in_the_runs_layout(tmp_path):
         assert np.array_equal(data["observation"], np.arange(6.0).reshape(2, 3)) and data["step"] == 5
     assert not (dest / "bc" / "zero_noise" / "cpu" / "demos200_seed1").exists()  # unfinished
     assert not records.copy_record(done, out)  # unchanged: nothing rewritten
+
+
+def test_records_ship_a_small_policy_and_leave_a_large_one(tmp_path, monkeypatch):
+    runs, dest = tmp_path / "runs", tmp_path / "results"
+    small, large = runs / "bc" / "s", runs / "diffusion" / "l"
+    for d, size in ((small, 1000), (large, 4000)):
+        d.mkdir(parents=True)
+        (d / "config.yaml").write_text("seed: 0\n")
+        (d / "results.json").write_text("{}")
+        (d / "best.pt").write_bytes(b"w" * size)
+        (d / "checkpoint.pt").write_bytes(b"resumable")
+    monkeypatch.setattr(records, "POLICY_MAX_BYTES", 2000)
+    records.main([str(runs), str(dest)])
+    assert (dest / "bc" / "s" / "best.pt").read_bytes() == b"w" * 1000
+    assert not (dest / "diffusion" / "l" / "best.pt").exists()
+    assert not (dest / "bc" / "s" / "checkpoint.pt").exists()
+    (small / "best.pt").write_bytes(b"v" * 1000)  # a changed policy replaces the shipped one
+    assert records.copy_record(small, dest / "bc" / "s")
+    assert (dest / "bc" / "s" / "best.pt").read_bytes() == b"v" * 1000

@@ -145,3 +145,23 @@ def test_the_reference_grasp_resists_turning_more():
           f"realistic {real:.2f} N m")
     assert 0.3 < real < 3.0
     assert ref > 2.0 * real
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", ["reference", "realistic"])
+def test_an_imported_course_runs_in_each_variant(variant, demos):
+    """A course recorded elsewhere (here: in the default scene) gets its start state by a
+    pick-up in this variant, and the expert inserts along it."""
+    from bimanual.course import OriginalDemo
+    from bimanual.expert import PathInsertionExpert, WaypointExpert, expert_episode
+    from bimanual.task import QuadInsert
+
+    cfg = load_env_config("zero_noise", scene=variant)
+    d = demos[0]
+    imported = OriginalDemo(d.seed, d.course, d.start_pos, d.start_quat, d.lift_height)
+    sim = Simulation(cfg.scene)
+    done = WaypointExpert(sim, cfg).complete(imported)
+    assert np.array_equal(done.course, d.course) and done.grasp_state is not None
+    task = QuadInsert(sim, cfg, np.random.default_rng(0))
+    ep = expert_episode(task, PathInsertionExpert(task), done, cfg.task.eval_horizon)
+    assert ep["success"], (variant, ep["length"])

@@ -51,6 +51,10 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     walls = [e["train_wall_s"] for e in res["evaluations"]]
     assert walls == sorted(walls) and walls[-1] == res["train_wall_s"]
     assert res["experiment"] == "smoke" and res["sensitivity"] is None and res["study"] is None
+    assert res["scene"] == "reference"  # the default scene
+    identity = res["dataset_identity"]  # the data it was trained on, to the byte
+    assert identity["scene"] == "reference" and len(identity["checksum"]) == 64
+    assert identity["fingerprint"] and identity["episodes"] >= res["demos"]
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "best_rollouts.npz").exists()
     assert (run_dir / "best.pt").exists()
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
@@ -324,9 +328,10 @@ def test_reevaluation_elsewhere_and_bad_input(warm, tmp_path):
     (other / "best.pt").write_bytes(b"not a checkpoint")
     bad = evaluate([f"run={other}"])
     assert bad.returncode != 0 and "best.pt cannot be read" in bad.stderr
-    (other / "checkpoint.pt").unlink()
+    (other / "checkpoint.pt").unlink()  # a finished run's record without its checkpoint
     bad = evaluate([f"run={other}", "ckpt=last"])
-    assert bad.returncode != 0 and "checkpoint.pt does not exist" in bad.stderr
+    assert bad.returncode != 0 and "is the record of a finished run" in bad.stderr
+    assert "python train.py algo=bc" in bad.stderr  # how to get the policy back
     (other / "config.yaml").write_text((run / "config.yaml").read_text().replace("name: bc", "name: act", 1))
     shutil.copy(run / "best.pt", other / "best.pt")
     bad = evaluate([f"run={other}"])
