@@ -50,7 +50,7 @@ from bimanual.seeding import Purpose  # noqa: E402
 from bimanual.stats import json_number  # noqa: E402
 from sweeps import sensitivity  # noqa: E402
 
-OmegaConf.register_new_resolver("suffix", lambda s: f"_{s}" if s else "", replace=True)
+cli.register_resolvers()
 
 
 def spawnable_start_method() -> None:

@@ -36,6 +36,13 @@ def setup_process() -> None:
         logging.getLogger(name).setLevel(logging.WARNING)
 
 
+def register_resolvers() -> None:
+    """The resolvers train.py's config uses to name run directories (`${suffix:...}`)."""
+    from omegaconf import OmegaConf
+
+    OmegaConf.register_new_resolver("suffix", lambda s: f"_{s}" if s else "", replace=True)
+
+
 class UsageError(SystemExit):
     """Ends a command with exit status 2; its text is the one line printed."""
 

@@ -1,0 +1,345 @@
+"""A campaign: a long list of train.py runs that outlives any one session.
+
+    python -m sweeps.campaign plan evidence_cpu           # every run's state, CPU-hours left
+    python -m sweeps.campaign run evidence_cpu --jobs 2   # keep 2 cores busy until all are done
+    python -m sweeps.campaign save evidence_cpu           # carry unfinished runs' checkpoints
+
+A campaign is a file `conf/campaign/<name>.yaml`: the experiment every run gets, groups of
+runs (each a product of algorithms, noise levels and seeds, in priority order), the cores a
+run keeps busy and a prior estimate of each algorithm's wall time. Every run is an ordinary
+`train.py` run directory, so relaunching continues the campaign: a finished run is kept, an
+unfinished one resumes from its `checkpoint.pt` (train.py does both), the rest start.
+
+Sessions end and machines change, so two things are copied out of `outputs/` as they happen:
+each finished run's record (`sweeps.records`: results, config, best rollouts and the policy
+when small) into the campaign's `records` folder, and, every `save_every_min` and at `save`,
+the checkpoint of every unfinished run into its `checkpoints` folder. `run` puts a carried
+checkpoint back before it resumes a run that is missing from `outputs/`. Commit both folders.
+
+The plan's estimate of what is left comes from measured times: a finished run's training and
+evaluation wall time, an unfinished run's time per evaluation so far; a run not started takes
+the mean of its algorithm's measured runs at the same noise level (else at any level, else
+the campaign's prior), times the cores it keeps busy.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+CAMPAIGNS = ROOT / "conf" / "campaign"
+
+
+class CampaignError(ValueError):
+    """A campaign that cannot be planned (no such file, a bad entry)."""
+
+
+@dataclass
+class Job:
+    algo: str
+    env: str
+    seed: int
+    overrides: list[str]
+    run_dir: Path = Path()
+    state: str = "not started"  # done | partial | failed | not started
+    evals_done: int = 0
+    evals_total: int = 0
+    wall_s: float = 0.0  # measured so far (training + evaluations)
+    left_s: float = 0.0  # estimated wall time still needed
+    cores: int = 1
+    detail: str = ""
+
+    @property
+    def key(self) -> str:
+        return f"{self.algo}/{self.env}/seed{self.seed}"
+
+
+@dataclass
+class Campaign:
+    name: str
+    experiment: str
+    records: Path
+    checkpoints: Path
+    runs_root: Path
+    groups: list[dict]
+    cores: dict[str, int] = field(default_factory=dict)
+    estimate_h: dict[str, float] = field(default_factory=dict)
+    save_every_min: float = 15.0
+    carry_max_mb: float = 50.0
+
+    def jobs(self) -> list[Job]:
+        out, seen = [], set()
+        for g in self.groups:
+            for algo, env, seed in itertools.product(g["algo"], g["env"], g["seed"]):
+                if (algo, env, seed) in seen:
+                    continue
+                seen.add((algo, env, seed))
+                out.append(Job(algo, env, int(seed), [f"experiment={self.experiment}",
+                                                       f"algo={algo}", f"env={env}",
+                                                       f"seed={seed}"],
+                               cores=int(self.cores.get(algo, 1))))
+        return out
+
+
+def load_campaign(name: str) -> Campaign:
+    path = CAMPAIGNS / f"{name}.yaml"
+    if not path.exists():
+        known = ", ".join(sorted(p.stem for p in CAMPAIGNS.glob("*.yaml"))) or "none"
+        raise CampaignError(f"no campaign {name!r} (conf/campaign/{name}.yaml); known: {known}")
+    spec = yaml.safe_load(path.read_text()) or {}
+    need = ("experiment", "records", "checkpoints", "groups")
+    missing = [k for k in need if k not in spec]
+    if missing:
+        raise CampaignError(f"{path} lacks {', '.join(missing)}")
+    for i, g in enumerate(spec["groups"]):
+        if not isinstance(g, dict) or set(g) != {"algo", "env", "seed"}:
+            raise CampaignError(f"{path}: group {i} must give exactly algo, env and seed lists")
+    rel = lambda p: Path(p) if Path(p).is_absolute() else ROOT / p  # noqa: E731
+    return Campaign(name=name, experiment=str(spec["experiment"]), records=rel(spec["records"]),
+                    checkpoints=rel(spec["checkpoints"]),
+                    runs_root=rel(spec.get("runs_root", "outputs/runs")),
+                    groups=spec["groups"], cores=dict(spec.get("cores") or {}),
+                    estimate_h={k: float(v) for k, v in (spec.get("estimate_h") or {}).items()},
+                    save_every_min=float(spec.get("save_every_min", 15.0)),
+                    carry_max_mb=float(spec.get("carry_max_mb", 50.0)))
+
+
+def resolve_run_dirs(c: Campaign, jobs: list[Job]) -> None:
+    """Each job's run directory, as train.py names it (its config composed, not run)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
+
+    from bimanual import cli
+    from bimanual.config import CONF_DIR
+
+    cli.register_resolvers()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        for j in jobs:
+            try:
+                cfg = compose(config_name="config", overrides=j.overrides, return_hydra_config=True)
+            except Exception as err:  # noqa: BLE001 - Hydra's errors name the bad override
+                raise CampaignError(f"{c.name}: {' '.join(j.overrides)} does not compose: {err}")
+            HydraConfig.instance().set_config(cfg)
+            rel = Path(str(OmegaConf.select(cfg, "hydra.run.dir")))
+            if rel.parts[:2] != ("outputs", "runs"):
+                raise CampaignError(f"{c.name}: {' '.join(j.overrides)} names its own run "
+                                    f"directory ({rel}); a campaign places runs itself")
+            j.run_dir = c.runs_root.joinpath(*rel.parts[2:])
+            j.evals_total = int(cfg.eval.num_evals)
+
+
+def _relative(c: Campaign, j: Job) -> Path:
+    return j.run_dir.relative_to(c.runs_root)
+
+
+def measure(c: Campaign, jobs: list[Job]) -> None:
+    """Each job's state and measured wall time, from its run directory (or, missing there,
+    from a carried checkpoint)."""
+    import torch
+
+    for j in jobs:
+        res = j.run_dir / "results.json"
+        if res.exists():
+            r = json.loads(res.read_text())
+            j.state, j.evals_done = "done", len(r["evaluations"])
+            j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
+            continue
+        record = c.records / _relative(c, j) / "results.json"
+        if record.exists():  # finished on another machine; its record is committed
+            r = json.loads(record.read_text())
+            j.state, j.evals_done = "done", len(r["evaluations"])
+            j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
+            j.detail = "record only"
+            continue
+        ckpt = j.run_dir / "checkpoint.pt"
+        if not ckpt.exists():
+            ckpt = c.checkpoints / _relative(c, j) / "checkpoint.pt"
+            j.detail = "carried checkpoint" if ckpt.exists() else ""
+        if ckpt.exists():
+            state = torch.load(ckpt, map_location="cpu", weights_only=False)
+            evs = state["evaluations"]
+            j.state, j.evals_done = "partial", len(evs)
+            j.wall_s = float(state["train_wall_s"]) + sum(float(e["wall_s"]) for e in evs)
+        elif (j.run_dir / "failed.json").exists():
+            j.state = "failed"
+            j.detail = json.loads((j.run_dir / "failed.json").read_text()).get("error", "")
+
+
+def estimate(c: Campaign, jobs: list[Job]) -> None:
+    """Wall time still needed per job, from the measured runs (see the module's text)."""
+    done = [j for j in jobs if j.state == "done" and j.wall_s > 0]
+    partial = [j for j in jobs if j.state == "partial" and j.evals_done > 0]
+
+    def whole(j: Job) -> float:
+        return j.wall_s if j.state == "done" else j.wall_s / j.evals_done * j.evals_total
+
+    def typical(algo: str, env: str) -> float:
+        for pick in (lambda o: o.algo == algo and o.env == env, lambda o: o.algo == algo):
+            seen = [whole(o) for o in done + partial if pick(o)]
+            if seen:
+                return sum(seen) / len(seen)
+        return 3600.0 * c.estimate_h.get(algo, 1.0)
+
+    for j in jobs:
+        if j.state == "done":
+            j.left_s = 0.0
+        elif j.state == "partial" and j.evals_done > 0:
+            j.left_s = j.wall_s / j.evals_done * (j.evals_total - j.evals_done)
+        else:
+            j.left_s = typical(j.algo, j.env)
+
+
+def plan(c: Campaign) -> list[Job]:
+    jobs = c.jobs()
+    resolve_run_dirs(c, jobs)
+    measure(c, jobs)
+    estimate(c, jobs)
+    return jobs
+
+
+def plan_text(c: Campaign, jobs: list[Job], slots: int) -> str:
+    lines = [f"campaign {c.name}: experiment={c.experiment}, {len(jobs)} runs",
+             f"{'run':<28} {'state':<12} {'evals':>6} {'wall h':>7} {'left h':>7} cores  run dir"]
+    for j in jobs:
+        state = j.state + (f" ({j.detail})" if j.detail and j.state != "failed" else "")
+        lines.append(f"{j.key:<28} {state:<12} {j.evals_done:>3}/{j.evals_total:<2} "
+                     f"{j.wall_s / 3600:>7.2f} {j.left_s / 3600:>7.2f} {j.cores:>5}  "
+                     f"{j.run_dir.relative_to(ROOT) if j.run_dir.is_relative_to(ROOT) else j.run_dir}")
+        if j.state == "failed":
+            lines.append(f"{'':<28} failed: {j.detail}")
+    counts = {s: sum(j.state == s for j in jobs) for s in ("done", "partial", "failed", "not started")}
+    cpu_h = sum(j.left_s * j.cores for j in jobs) / 3600
+    lines.append(", ".join(f"{n} {s}" for s, n in counts.items() if n)
+                 + f"; about {cpu_h:.1f} CPU-hours left, {cpu_h / max(slots, 1):.1f} h of wall "
+                   f"time on {slots} cores")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------- running
+def carry_out(c: Campaign, jobs: list[Job]) -> list[Path]:
+    """Copy each unfinished run's checkpoint and config (under `carry_max_mb`) into the
+    campaign's checkpoints folder; a finished run's carried checkpoint is removed."""
+    from bimanual.files import atomic_write
+
+    copied = []
+    for j in jobs:
+        dest = c.checkpoints / _relative(c, j)
+        if (j.run_dir / "results.json").exists():
+            shutil.rmtree(dest, ignore_errors=True)
+            continue
+        ckpt = j.run_dir / "checkpoint.pt"
+        if not ckpt.exists() or ckpt.stat().st_size > c.carry_max_mb * 2 ** 20:
+            continue
+        dest.mkdir(parents=True, exist_ok=True)
+        for name in ("checkpoint.pt", "config.yaml", "best.pt", "best_rollouts.npz"):
+            src = j.run_dir / name
+            if src.exists() and (not (dest / name).exists()
+                                 or (dest / name).read_bytes() != src.read_bytes()):
+                with atomic_write(dest / name) as tmp:
+                    shutil.copyfile(src, tmp)
+        copied.append(dest)
+    return copied
+
+
+def carry_in(c: Campaign, j: Job) -> bool:
+    """Put a carried checkpoint back where train.py resumes it (only into an empty place)."""
+    src = c.checkpoints / _relative(c, j)
+    if (j.run_dir / "checkpoint.pt").exists() or not (src / "checkpoint.pt").exists():
+        return False
+    j.run_dir.mkdir(parents=True, exist_ok=True)
+    for p in src.iterdir():
+        shutil.copyfile(p, j.run_dir / p.name)
+    return True
+
+
+def keep_record(c: Campaign, j: Job) -> bool:
+    from sweeps.records import copy_record
+
+    return copy_record(j.run_dir, c.records / _relative(c, j))
+
+
+def run(c: Campaign, slots: int, say=print) -> int:
+    """Start or resume every unfinished run, `slots` cores at a time, in plan order; returns
+    the number of runs that failed in this call (they are not retried until the next one)."""
+    jobs = plan(c)
+    for j in jobs:
+        if j.state == "done" and (j.run_dir / "results.json").exists():
+            keep_record(c, j)  # a run that finished while nobody was copying
+    todo = [j for j in jobs if j.state != "done"]
+    say(plan_text(c, jobs, slots))
+    logs = c.runs_root.parent / "campaigns" / c.name
+    logs.mkdir(parents=True, exist_ok=True)
+    running: list[tuple[Job, subprocess.Popen, object]] = []
+    failed, last_save = 0, time.monotonic()
+    while todo or running:
+        busy = sum(j.cores for j, _, _ in running)
+        while todo and busy + min(todo[0].cores, slots) <= slots:
+            j = todo.pop(0)
+            if carry_in(c, j):
+                say(f"{j.key}: resuming from the carried checkpoint")
+            log = open(logs / f"{j.key.replace('/', '_')}.log", "a")
+            cmd = [sys.executable, str(ROOT / "train.py"), *j.overrides, "progress=false",
+                   f"hydra.run.dir={j.run_dir}"]
+            running.append((j, subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log))
+            busy += j.cores
+            say(f"{time.strftime('%H:%M:%S')} start {j.key} ({j.state}, {j.evals_done}/{j.evals_total})")
+        time.sleep(5)
+        for item in list(running):
+            j, proc, log = item
+            if proc.poll() is None:
+                continue
+            running.remove(item)
+            log.close()
+            if (j.run_dir / "results.json").exists():
+                keep_record(c, j)
+                carry_out(c, [j])  # drops its carried checkpoint
+                say(f"{time.strftime('%H:%M:%S')} done {j.key}: record in "
+                    f"{c.records / _relative(c, j)}")
+            else:
+                failed += 1
+                say(f"{time.strftime('%H:%M:%S')} FAILED {j.key} (exit {proc.returncode}); "
+                    f"its log: {logs / (j.key.replace('/', '_') + '.log')}")
+        if time.monotonic() - last_save > 60 * c.save_every_min:
+            carry_out(c, [j for j, _, _ in running])
+            last_save = time.monotonic()
+    say(plan_text(c, plan(c), slots))
+    return failed
+
+
+def main(argv=None) -> None:
+    from bimanual import cli  # lazy: importing bimanual loads torch
+
+    p = cli.ArgParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("command", choices=("plan", "run", "save"),
+                   help="plan: print every run's state; run: start/resume them; save: carry checkpoints")
+    p.add_argument("campaign", help="a file of conf/campaign/ (e.g. evidence_cpu)")
+    p.add_argument("--jobs", type=int, default=2, help="cores to keep busy (default 2)")
+    args = p.parse_args(argv)
+    if args.jobs < 1:
+        cli.fail(f"--jobs={args.jobs} must be >= 1")
+    try:
+        c = load_campaign(args.campaign)
+        if args.command == "plan":
+            print(plan_text(c, plan(c), args.jobs))
+        elif args.command == "save":
+            for d in carry_out(c, plan(c)):
+                print(f"carried: {d}")
+        else:
+            sys.exit(1 if run(c, args.jobs, say=lambda s: print(s, flush=True)) else 0)
+    except CampaignError as err:
+        cli.fail(str(err))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,129 @@
+"""sweeps.campaign: a campaign's plan (states and time left from measured runs), carried
+checkpoints, and the runner continuing a campaign after it was stopped."""
+import json
+
+import pytest
+import torch
+
+from sweeps import campaign
+
+
+@pytest.fixture()
+def smoke_campaign(tmp_path, monkeypatch):
+    """A campaign of four smoke runs of BC, its runs and records under tmp_path."""
+    conf = tmp_path / "conf"
+    conf.mkdir()
+    (conf / "tiny.yaml").write_text(
+        "experiment: smoke\n"
+        f"records: {tmp_path / 'records'}\n"
+        f"checkpoints: {tmp_path / 'carried'}\n"
+        f"runs_root: {tmp_path / 'runs'}\n"
+        "groups:\n  - {algo: [bc], env: [zero_noise], seed: [0, 1, 2, 3]}\n"
+        "estimate_h: {bc: 2.0}\n")
+    monkeypatch.setattr(campaign, "CAMPAIGNS", conf)
+    return campaign.load_campaign("tiny")
+
+
+def _evaluations(walls):
+    return [{"wall_s": w, "return_mean": 0.0} for w in walls]
+
+
+def test_plan_states_and_time_left_come_from_measured_runs(smoke_campaign):
+    c = smoke_campaign
+    jobs = c.jobs()
+    campaign.resolve_run_dirs(c, jobs)
+    assert [j.key for j in jobs] == [f"bc/zero_noise/seed{s}" for s in range(4)]
+    assert jobs[0].run_dir == c.runs_root / "bc" / "zero_noise" / "smoke" / "demos2_seed0_smoke"
+    done, partial, failed, _ = (j.run_dir for j in jobs)
+    for d in (done, partial, failed):
+        d.mkdir(parents=True)
+    (done / "results.json").write_text(json.dumps({"evaluations": _evaluations([10, 10]),
+                                                   "train_wall_s": 80.0}))
+    torch.save({"evaluations": _evaluations([20]), "train_wall_s": 30.0}, partial / "checkpoint.pt")
+    (failed / "failed.json").write_text(json.dumps({"error": "algo.lr=-1 must be > 0"}))
+    jobs = campaign.plan(c)
+    assert [j.state for j in jobs] == ["done", "partial", "failed", "not started"]
+    assert jobs[0].wall_s == 100.0 and jobs[0].left_s == 0.0
+    assert jobs[1].evals_done == 1 and jobs[1].evals_total == 2
+    assert jobs[1].left_s == pytest.approx(50.0)  # 50 s per evaluation so far, one left
+    # not started: the mean of the measured whole runs (100 s done, 100 s projected)
+    assert jobs[2].left_s == pytest.approx(100.0) and jobs[3].left_s == pytest.approx(100.0)
+    text = campaign.plan_text(c, jobs, 2)
+    assert "1 done, 1 partial, 1 failed, 1 not started" in text
+    assert "algo.lr=-1 must be > 0" in text
+    assert f"about {250 / 3600:.1f} CPU-hours left" in text
+
+
+def test_a_run_not_measured_takes_the_campaigns_prior(smoke_campaign):
+    jobs = campaign.plan(smoke_campaign)
+    assert all(j.left_s == pytest.approx(2.0 * 3600) for j in jobs)
+
+
+def test_a_committed_record_counts_as_done_on_a_new_machine(smoke_campaign):
+    c = smoke_campaign
+    jobs = c.jobs()
+    campaign.resolve_run_dirs(c, jobs)
+    rec = c.records / jobs[0].run_dir.relative_to(c.runs_root)
+    rec.mkdir(parents=True)
+    (rec / "results.json").write_text(json.dumps({"evaluations": _evaluations([1, 1]),
+                                                  "train_wall_s": 2.0}))
+    j = campaign.plan(c)[0]
+    assert j.state == "done" and j.detail == "record only" and j.wall_s == 4.0
+
+
+def test_checkpoints_are_carried_out_and_back(smoke_campaign):
+    c = smoke_campaign
+    jobs = campaign.plan(c)
+    run = jobs[1].run_dir
+    run.mkdir(parents=True)
+    torch.save({"evaluations": _evaluations([5]), "train_wall_s": 5.0}, run / "checkpoint.pt")
+    (run / "config.yaml").write_text("seed: 1\n")
+    (carried,) = campaign.carry_out(c, jobs)
+    assert (carried / "checkpoint.pt").read_bytes() == (run / "checkpoint.pt").read_bytes()
+    # a new machine: outputs/ is gone; the plan sees the carried checkpoint, run puts it back
+    import shutil
+
+    shutil.rmtree(c.runs_root)
+    j = campaign.plan(c)[1]
+    assert j.state == "partial" and j.detail == "carried checkpoint"
+    assert campaign.carry_in(c, j)
+    assert (j.run_dir / "config.yaml").read_text() == "seed: 1\n"
+    assert not campaign.carry_in(c, j)  # never over a checkpoint already there
+
+
+def test_bad_campaigns_are_one_line_errors(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(campaign, "CAMPAIGNS", tmp_path)
+    (tmp_path / "bad.yaml").write_text("experiment: smoke\nrecords: r\ncheckpoints: c\n"
+                                       "groups:\n  - {algo: [bc], seed: [0]}\n")
+    with pytest.raises(SystemExit) as e:
+        campaign.main(["plan", "nope"])
+    assert e.value.code == 2 and "no campaign 'nope'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        campaign.main(["plan", "bad"])
+    assert "group 0 must give exactly algo, env and seed" in capsys.readouterr().err
+
+
+def test_the_cpu_evidence_campaign_plans():
+    c = campaign.load_campaign("evidence_cpu")
+    keys = [j.key for j in c.jobs()]
+    assert len(keys) == len(set(keys)) == 32
+    assert "ibc/high_noise/seed0" in keys and "ibc/high_noise/seed1" not in keys
+    assert keys[:12] == [f"{a}/{e}/seed0" for a in ("bc", "dagger", "act", "diffusion", "gail", "ibc")
+                         for e in ("zero_noise", "high_noise")]
+
+
+@pytest.mark.slow
+def test_the_runner_finishes_a_campaign_and_a_relaunch_keeps_it(smoke_campaign):
+    c = smoke_campaign
+    c.groups = [{"algo": ["bc"], "env": ["zero_noise"], "seed": [0, 1]}]
+    lines = []
+    assert campaign.run(c, 2, say=lines.append) == 0
+    jobs = campaign.plan(c)
+    assert [j.state for j in jobs] == ["done", "done"]
+    for j in jobs:  # each record was copied as its run ended
+        rec = c.records / j.run_dir.relative_to(c.runs_root)
+        assert (rec / "results.json").exists() and (rec / "best.pt").exists()
+    assert sum(ln.split()[1:2] == ["start"] for ln in lines) == 2
+    again = []
+    assert campaign.run(c, 2, say=again.append) == 0
+    assert not any(" start " in ln for ln in again)  # nothing left to do
