@@ -1,11 +1,17 @@
 """Copy finished runs' records into a folder that can be committed, in the same layout.
 
     python -m sweeps.records outputs/runs results/cpu [--only bc/zero_noise/cpu]
+    python -m sweeps.records data/datasets results/expert --expert
 
 A record is what the report needs to regenerate its numbers without training:
 `results.json`, `config.yaml` and `best_rollouts.npz` (stored compressed), plus the best
 evaluation's policy `best.pt` when it is under 5 MB, so that `evaluate.py` and `video.py` work
-on the record; the resumable checkpoint, logs and videos stay behind. Unfinished runs are skipped; a record already there is replaced only when
+on the record; the resumable checkpoint, logs and videos stay behind.
+
+An expert record (`--expert`) is a dataset's `meta.json` and `summary.json` (its config,
+fingerprint, checksums, every episode's return and length, the expert's success rate), in
+the datasets' layout `<scene>/<level>/<split>/`: what the report normalises returns by, so
+that it works on a fresh clone without the datasets. Unfinished runs are skipped; a record already there is replaced only when
 its run has changed. `python -m sweeps.report runs=results/cpu` then works on the copies.
 """
 from __future__ import annotations
@@ -45,6 +51,23 @@ def copy_record(run: Path, dest: Path) -> bool:
     return changed
 
 
+def copy_expert_records(datasets: Path, dest: Path) -> list[Path]:
+    """Copy every dataset's meta.json and summary.json under `datasets` to `dest`."""
+    from bimanual.files import atomic_write
+
+    out = []
+    for meta in sorted(datasets.rglob("meta.json")):
+        rel = meta.parent.relative_to(datasets)
+        for name in ("meta.json", "summary.json"):
+            src, dst = meta.parent / name, dest / rel / name
+            if src.exists() and (not dst.exists() or dst.read_bytes() != src.read_bytes()):
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                with atomic_write(dst) as tmp:
+                    shutil.copyfile(src, tmp)
+        out.append(dest / rel)
+    return out
+
+
 def main(argv=None) -> None:
     from bimanual import cli  # lazy: importing bimanual loads torch
 
@@ -52,7 +75,16 @@ def main(argv=None) -> None:
     p.add_argument("runs", type=Path, help="a folder of train.py runs (e.g. outputs/runs)")
     p.add_argument("dest", type=Path, help="where the records go (e.g. results/cpu)")
     p.add_argument("--only", default=None, help="a sub-path of runs to copy (e.g. bc/zero_noise/cpu)")
+    p.add_argument("--expert", action="store_true",
+                   help="runs is a datasets folder (data/datasets): copy each dataset's metadata")
     args = p.parse_args(argv)
+    if args.expert:
+        if not args.runs.is_dir():
+            print(f"error: {args.runs} is not a folder of datasets", file=sys.stderr)
+            sys.exit(2)
+        for d in copy_expert_records(args.runs, args.dest):
+            print(f"expert record: {d}")
+        return
     root = args.runs / args.only if args.only else args.runs
     if not root.is_dir():
         print(f"error: {root} is not a folder of runs", file=sys.stderr)

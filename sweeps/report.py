@@ -78,8 +78,9 @@ HOW = [
     "stability: 100 × (1 - f), f = the fraction of evaluation intervals, pooled over the runs, "
     "in which the mean return goes from positive to negative. A metric without runs is a gap.",
     "**Wasserstein.** W1 between each best policy's state-action pairs and the expert's, on "
-    "features standardised with the expert's mean and std, at most `wasserstein.samples` pairs "
-    "per side drawn uniformly with a fixed seed, uniform weights, exact OT (POT `ot.emd2` with "
+    "features centred on the mean of the two samples together and divided by their pooled "
+    "population std (so a feature the expert hardly varies cannot dominate), at most "
+    "`wasserstein.samples` pairs per side drawn uniformly with a fixed seed, uniform weights, exact OT (POT `ot.emd2` with "
     "`ot.dist(..., metric=\"euclidean\")`). Chunked policies (ACT, Diffusion) contribute one "
     "pair per chunk: the newest observation with the first executed action, as the authors' "
     "reference implementation pairs them; "
@@ -276,6 +277,19 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
         echo += [grid.caption, grid.markdown()]
 
     w = tables.wasserstein_table(runs, s, progress=lambda r: log.info("wasserstein: %s", r.path))
+    if w and not any(r["policy_pairs"] for r in w.per_run):
+        # no run could be compared (a fresh clone has records, not the expert datasets): one
+        # line naming what makes the data, never an empty figure
+        missing = sorted({r["note"] for r in w.per_run})
+        scenes = sorted({Path(r.dataset).parts[-3] for r in runs if r.dataset
+                         and len(Path(r.dataset).parts) >= 4 and r.env == w.env})
+        scene = f" scene={scenes[0]}" if len(scenes) == 1 else ""
+        line = (f"Wasserstein distance to the expert ({w.env}, {w.demos} demos): left out, "
+                f"{'; '.join(missing)}. The expert's state-action pairs come from its dataset: "
+                f"`python -m bimanual.demos env={w.env}{scene} n={max(w.demos, 200)}` makes it.")
+        page.para(line)
+        echo.append(line)
+        w = None
     if w:
         page.heading("Wasserstein distance to the expert", 3)
         grid = tables.wasserstein_grid(w, s)
@@ -389,6 +403,13 @@ def runs_listing(page: Page, scan: Scan) -> None:
                               "variant comes from run_tag alone."))
 
 
+def glance(runs: list[Run], s: tables.Settings, paper: dict) -> tables.Grid | None:
+    """The results-at-a-glance table (the README's), from every budget's Table II."""
+    budgets = sorted({r.budget for r in runs}, key=budget_sort_key)
+    noise = [t for b in budgets if (t := tables.noise_table([r for r in runs if r.budget == b], s))]
+    return tables.glance_grid(noise, paper) if noise else None
+
+
 def build_report(cfg: DictConfig, out: Path) -> list[str]:
     """Write the whole report into `out` (an empty folder); returns the lines to print."""
     s = settings_from(cfg)
@@ -409,7 +430,15 @@ def build_report(cfg: DictConfig, out: Path) -> list[str]:
     page.heading("How the numbers are made")
     page.bullets(HOW)
     echo = [scan.summary()]
-    for budget in sorted({r.budget for r in scan.runs}, key=budget_sort_key):
+    budgets = sorted({r.budget for r in scan.runs}, key=budget_sort_key)
+    grid = glance(scan.runs, s, OmegaConf.to_container(cfg.paper))
+    if grid:
+        page.heading("Results at a glance")
+        page.grid(grid)
+        (out / "tables" / "glance.md").write_text(grid.markdown())
+        page.links([out / "tables" / "glance.md"])
+        echo += [grid.caption, grid.markdown()]
+    for budget in budgets:
         write_budget(page, [r for r in scan.runs if r.budget == budget], budget, s, formats, echo)
     policy_videos(page, scan.runs, int(cfg.videos.per_run))
     runs_listing(page, scan)

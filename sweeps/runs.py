@@ -343,12 +343,20 @@ def resolve_dataset(path: str | None) -> Path | None:
     return next((base / p for base in (Path.cwd(), ROOT) if (base / p).exists()), Path.cwd() / p)
 
 
+EXPERT_RECORDS = ROOT / "results" / "expert"  # committed dataset metadata (sweeps.records --expert)
+
+
 @functools.lru_cache(maxsize=None)
 def _meta(folder: Path) -> dict | None:
-    try:
-        return json.loads((folder / "meta.json").read_text())
-    except (OSError, ValueError):
-        return None
+    """A dataset's meta.json, or, when the dataset is not on this machine, the committed
+    record of it: `results/expert/<scene>/<level>/<split>/meta.json` (a fresh clone has the
+    records, not the datasets)."""
+    for candidate in (folder, EXPERT_RECORDS.joinpath(*folder.parts[-3:])):
+        try:
+            return json.loads((candidate / "meta.json").read_text())
+        except (OSError, ValueError):
+            continue
+    return None
 
 
 def expert_returns(dataset: str | None, n: int) -> list[float] | None:

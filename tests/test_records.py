@@ -42,3 +42,23 @@ def test_records_ship_a_small_policy_and_leave_a_large_one(tmp_path, monkeypatch
     (small / "best.pt").write_bytes(b"v" * 1000)  # a changed policy replaces the shipped one
     assert records.copy_record(small, dest / "bc" / "s")
     assert (dest / "bc" / "s" / "best.pt").read_bytes() == b"v" * 1000
+
+
+def test_expert_records_stand_in_for_a_missing_dataset(tmp_path, monkeypatch):
+    from sweeps import runs as runs_module
+
+    data, dest = tmp_path / "data", tmp_path / "expert"
+    folder = data / "reference" / "zero_noise" / "train"
+    folder.mkdir(parents=True)
+    (folder / "meta.json").write_text(json.dumps({"returns": [70.0, 72.0], "summary": {"success_rate": 1.0}}))
+    (folder / "summary.json").write_text("{}")
+    (folder / "data").mkdir()  # the arrays stay behind
+    records.main([str(data), str(dest), "--expert"])
+    assert sorted(p.name for p in (dest / "reference" / "zero_noise" / "train").iterdir()) == [
+        "meta.json", "summary.json"]
+    monkeypatch.setattr(runs_module, "EXPERT_RECORDS", dest)
+    runs_module._meta.cache_clear()
+    gone = "elsewhere/datasets/reference/zero_noise/train"  # a fresh clone: no dataset there
+    assert runs_module.expert_returns(gone, 2) == [70.0, 72.0]
+    assert runs_module.expert_attempted_success(gone) == 1.0
+    runs_module._meta.cache_clear()

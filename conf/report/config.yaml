@@ -30,3 +30,14 @@ hydra:
     dir: .
   job:
     chdir: false
+
+# The paper's normalised returns at 200 demos (its Table II, 10 seeds), shown beside ours in
+# the results-at-a-glance table (tables/glance.md, the README's table)
+paper:
+  bc: {zero_noise: 0.43, low_noise: -0.05, high_noise: -0.55}
+  ibc: {zero_noise: 0.40, low_noise: -1.35, high_noise: -2.46}
+  dagger: {zero_noise: 0.42, low_noise: 0.39, high_noise: 0.39}
+  gail: {zero_noise: 0.44, low_noise: 0.44, high_noise: 0.43}
+  act: {zero_noise: 0.42, low_noise: 0.42, high_noise: 0.42}
+  diffusion: {zero_noise: 0.45, low_noise: 0.44, high_noise: 0.43}
+  expert: {zero_noise: 0.40, low_noise: 0.40, high_noise: 0.40}
