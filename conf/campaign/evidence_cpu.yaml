@@ -7,8 +7,10 @@ experiment: evidence_cpu
 records: results/cpu               # finished runs' records (sweeps.records), committed
 checkpoints: results/checkpoints/evidence_cpu   # unfinished runs' checkpoints, committed
 runs_root: outputs/runs
-# in priority order: every cell at seed 0 first, so a campaign cut short still covers them all
+# in priority order: ACT's and Diffusion's budgets are measured first (zero noise, seed 0),
+# then every cell at seed 0, so a campaign cut short still covers them all
 groups:
+  - {algo: [act, diffusion], env: [zero_noise], seed: [0]}
   - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise, high_noise], seed: [0]}
   - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise], seed: [1, 2]}
   - {algo: [bc, dagger, act, diffusion], env: [high_noise], seed: [1, 2]}
