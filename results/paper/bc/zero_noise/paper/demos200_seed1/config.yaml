@@ -1,19 +1,70 @@
+demos: 200
+seed: 1
+threads: 1
+device: auto
+precision: '32'
+progress: false
+run_tag: ''
+study: null
+trial: null
+data:
+  root: data/datasets
+  originals: data/original
+  generate_if_missing: true
+  generate_n: 200
+  generate_n_val: 50
+  workers: 2
+  lock_timeout_s: 7200
+eval:
+  num_evals: 10
+  rollouts: 10
+  workers: 1
+  policy_block: 10
+  validation: true
+  val_rows: 64
+  starts: train
+  horizon: 2400
+  train_horizon: 1600
+  save_best_rollouts: true
+  video: false
+algo:
+  name: bc
+  batch_size: 128
+  lr: 0.0005
+  hidden:
+  - 512
+  - 512
+  - 512
+  activation: tanh
+  obsnorm: expertdata
+  l1: 0.0001
+  l2: 0.0001
+  deterministic_eval: false
+  log_every: 1000
+  iterations: 100000
+budget: paper
+logger:
+  backends:
+  - csv
+  - tensorboard
+  - wandb
+  project: bimanual
 env:
   scene:
     physics:
       timestep: 0.003
       n_substeps: 3
       solver: Newton
-      cone: elliptic
       impratio: 10.0
       iterations: 100
       ls_iterations: 50
-      tolerance: 1.0e-08
       noslip_iterations: 0
       gravity:
       - 0.0
       - 0.0
       - -9.81
+      cone: pyramidal
+      tolerance: 1.0e-10
     torso:
       column_height: 0.51
       column_radius: 0.09
@@ -108,26 +159,43 @@ env:
       flange_to_pad_centre: 0.15
       body_radius: 0.035
       body_length: 0.09
-      body_mass: 0.6
-      finger_mass: 0.05
       finger_damping: 5.0
-      pad_friction:
-      - 1.0
-      - 0.02
-      - 0.001
-      pad_solref:
-      - 0.005
-      - 1.0
-      pad_solimp:
-      - 0.95
-      - 0.99
-      - 0.001
-      - 0.5
-      - 2.0
-      pad_condim: 4
       close_force: 20.0
       open_force: -10.0
       max_force: 60.0
+      body_mass: 0.058
+      finger_mass: 0.05
+      pad_contact:
+        left:
+          friction:
+          - 1.8
+          - 1.8
+          - 10.0
+          condim: 4
+          solref:
+          - 0.004
+          - 1.0
+          solimp:
+          - 0.95
+          - 0.99
+          - 0.001
+          - 0.5
+          - 2.0
+        right:
+          friction:
+          - 0.8
+          - 0.8
+          - 10.0
+          condim: 4
+          solref:
+          - 0.01
+          - 1.0
+          solimp:
+          - 0.99
+          - 0.99
+          - 0.01
+          - 0.5
+          - 2.0
     peg_adapter:
       pos:
       - 0.1
@@ -155,12 +223,28 @@ env:
         - 0.33
       - - -0.0925
         - -0.33
-      friction:
-      - 0.5
-      - 0.005
-      - 0.0001
+      contact:
+        friction:
+        - 1.0
+        - 0.005
+        - 0.0001
+        condim: 3
+        solref:
+        - 0.02
+        - 1.0
+        solimp:
+        - 0.9
+        - 0.95
+        - 0.001
+        - 0.5
+        - 2.0
+      free: true
+      mass: 1.0
+      inertia:
+      - 0.1
+      - 0.1
+      - 0.1
     hole_adapter:
-      mass: 0.113
       bar_size:
       - 0.15
       - 0.7
@@ -188,15 +272,48 @@ env:
         - 0.33
       - - -0.0925
         - -0.33
-      friction:
-      - 0.5
+      mass: 0.1132
+      inertia:
       - 0.005
-      - 0.0001
-      solref:
       - 0.005
-      - 1.0
+      - 0.005
+      com:
+      - 0.0
+      - 0.0
+      - 0.0
+      contact:
+        friction:
+        - 0.9
+        - 0.9
+        - 10.0
+        condim: 4
+        solref:
+        - 0.01
+        - 1.0
+        solimp:
+        - 0.99
+        - 0.99
+        - 0.01
+        - 0.5
+        - 2.0
+      hole_contact:
+        friction:
+        - 1.0
+        - 0.005
+        - 0.0001
+        condim: 3
+        solref:
+        - 0.02
+        - 1.0
+        solimp:
+        - 0.9
+        - 0.95
+        - 0.001
+        - 0.5
+        - 2.0
     render_width: 320
     render_height: 240
+    variant: reference
   controller:
     kp: 20.0
     kv: 10.0
@@ -303,53 +420,3 @@ env:
     bias_per_episode: false
     strong_grip: false
     strong_grip_factor: 1.5
-algo:
-  name: bc
-  iterations: 100000
-  batch_size: 128
-  lr: 0.0005
-  hidden:
-  - 512
-  - 512
-  - 512
-  activation: tanh
-  obsnorm: expertdata
-  l1: 0.0001
-  l2: 0.0001
-  deterministic_eval: false
-  log_every: 1000
-logger:
-  backends:
-  - csv
-  - tensorboard
-  - wandb
-  project: bimanual
-demos: 200
-seed: 1
-threads: 1
-device: auto
-precision: '32'
-progress: false
-run_tag: ''
-study: null
-trial: null
-data:
-  root: data/datasets
-  originals: data/original
-  generate_if_missing: true
-  generate_n: 200
-  generate_n_val: 50
-  workers: 2
-  lock_timeout_s: 7200
-eval:
-  num_evals: 10
-  rollouts: 10
-  workers: 1
-  policy_block: 10
-  validation: true
-  val_rows: 64
-  starts: train
-  horizon: 2400
-  train_horizon: 1600
-  save_best_rollouts: true
-  video: false
