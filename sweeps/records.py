@@ -56,7 +56,9 @@ def copy_expert_records(datasets: Path, dest: Path) -> list[Path]:
     from bimanual.files import atomic_write
 
     out = []
-    for meta in sorted(datasets.rglob("meta.json")):
+    # a dataset folder holds meta.json beside summary.json (the memory-mapped TensorDict
+    # inside it has meta.json files of its own)
+    for meta in sorted(m for m in datasets.rglob("meta.json") if (m.parent / "summary.json").exists()):
         rel = meta.parent.relative_to(datasets)
         for name in ("meta.json", "summary.json"):
             src, dst = meta.parent / name, dest / rel / name

@@ -52,7 +52,8 @@ def test_expert_records_stand_in_for_a_missing_dataset(tmp_path, monkeypatch):
     folder.mkdir(parents=True)
     (folder / "meta.json").write_text(json.dumps({"returns": [70.0, 72.0], "summary": {"success_rate": 1.0}}))
     (folder / "summary.json").write_text("{}")
-    (folder / "data").mkdir()  # the arrays stay behind
+    (folder / "data").mkdir()  # the arrays stay behind, and so does the TensorDict's own meta
+    (folder / "data" / "meta.json").write_text("{}")
     records.main([str(data), str(dest), "--expert"])
     assert sorted(p.name for p in (dest / "reference" / "zero_noise" / "train").iterdir()) == [
         "meta.json", "summary.json"]
