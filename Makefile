@@ -2,8 +2,12 @@
 # up the venv when it is missing or older than pyproject.toml / requirements.lock (the stamp
 # records the last install), from the lock, so every machine gets the same versions.
 # PY=python3.12 works too (its own venv, .venv-python3.12).
+# `make wheelhouse PY=3.12`: a bare version names the Python the wheels are for; they are
+# downloaded by the project's own venv (.venv), so no venv of that Python is needed.
 PY ?= python3.11
-VENV ?= $(if $(filter python3.11,$(PY)),.venv,.venv-$(notdir $(PY)))
+WHEEL_PY := $(filter 3.%,$(PY))
+HOST_PY := $(if $(WHEEL_PY),python3.11,$(PY))
+VENV ?= $(if $(filter python3.11,$(HOST_PY)),.venv,.venv-$(notdir $(HOST_PY)))
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 WHEELS ?= wheelhouse
@@ -11,8 +15,8 @@ WHEELS ?= wheelhouse
 .PHONY: install lock test test-fast train bench video report dashboard clean wheelhouse install-offline gpu-check
 
 $(STAMP): pyproject.toml requirements.lock
-	@command -v $(PY) >/dev/null || { echo "needs $(PY) (Python 3.11 or 3.12)"; exit 1; }
-	$(BIN)/python -c "" 2>/dev/null || { rm -rf $(VENV); $(PY) -m venv $(VENV); }
+	@command -v $(HOST_PY) >/dev/null || { echo "needs $(HOST_PY) (Python 3.11 or 3.12)"; exit 1; }
+	$(BIN)/python -c "" 2>/dev/null || { rm -rf $(VENV); $(HOST_PY) -m venv $(VENV); }
 	$(BIN)/python -m pip install --upgrade pip
 	$(BIN)/python -m pip install -r requirements.lock
 	$(BIN)/python -m pip install --no-deps -e .
@@ -24,12 +28,23 @@ lock:
 	$(BIN)/python tools/wheelhouse.py lock
 
 # the wheels a GPU node with its own PyTorch lacks (algorithm stack; SIM=1 adds the simulator
-# stack), for Python $(PY), into $(WHEELS)/py<version>/; then `make install-offline` there
-wheelhouse:
-	$(BIN)/python tools/wheelhouse.py download --python $(PY) --out $(WHEELS) $(if $(SIM),--simulator)
+# stack), for Python $(PY) (a version: 3.12; default: the venv's), into $(WHEELS)/py<version>/,
+# downloaded and checked by the project's venv; then `make install-offline` on the node
+wheelhouse: $(STAMP)
+	$(BIN)/python tools/wheelhouse.py download $(if $(WHEEL_PY),--python $(WHEEL_PY)) --out $(WHEELS) $(if $(SIM),--simulator)
 
+# on a node without a package index, with its own PyTorch: a venv of the node's Python that
+# sees its torch (--system-site-packages), the algorithm stack from $(WHEELS)/, nothing else;
+# later targets (gpu-check) then run in it with the same PY. TARGET=<folder>: install the
+# stack into that folder with $(PY) instead (no venv)
 install-offline:
-	$(PY) tools/wheelhouse.py install --out $(WHEELS)
+ifdef TARGET
+	$(PY) tools/wheelhouse.py install --out $(WHEELS) --target $(TARGET)
+else
+	$(PY) -m venv --system-site-packages $(VENV)
+	$(BIN)/python tools/wheelhouse.py install --out $(WHEELS)
+	touch $(STAMP)
+endif
 
 install: $(STAMP)
 

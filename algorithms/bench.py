@@ -27,7 +27,7 @@ from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
 
 from algorithms.common.base import Context, algo_config, build
-from bimanual.bench import machine, write_report
+from bimanual.machine import machine, write_report
 
 os.environ.setdefault("TQDM_DISABLE", "1")
 

@@ -34,7 +34,7 @@ from algorithms.bench import (SyntheticDataset, bound_ms, inference, machine_lim
 from algorithms.common import checkpoint
 from algorithms.common.base import Context, algo_config, build
 from algorithms.common.numerics import configure, device_record
-from bimanual.bench import machine, write_report
+from bimanual.machine import machine, write_report
 
 ALGORITHMS = ("bc", "dagger", "gail", "act", "diffusion", "ibc")
 TINY = {"bc": dict(hidden=[32]), "dagger": dict(hidden=[32]),

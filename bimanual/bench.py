@@ -9,10 +9,7 @@ beside the figures.
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import time
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -20,25 +17,13 @@ import torch
 from tensordict import TensorDict
 
 from bimanual.config import load_env_config
+from bimanual.machine import machine, write_report
 
 # the project's speed targets: ratios to the physics measured beside them (absolute times vary
 # run to run)
 TARGETS = {"ratio_env_to_raw": 2.5, "batched10_ratio_env_to_raw": 1.5,
            "batched32_ratio_env_to_raw": 1.5, "reset_ms": 20.0}
 AIMS = {"batched10_ratio_env_to_raw": 1.2, "batched32_ratio_env_to_raw": 1.2}
-
-
-def machine() -> dict:
-    return {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
-            "mujoco": mujoco.__version__, "torch": torch.__version__, "threads": 1}
-
-
-def write_report(report: dict, path: str) -> None:
-    """Write a benchmark report as JSON (and echo it)."""
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=2))
-    print(json.dumps(report, indent=2))
 
 
 def _best_of(fn, repeats: int) -> float:
