@@ -245,6 +245,11 @@ USAGE = "usage: python -m sweeps.covering k=<columns> [strength=3]"
 
 
 def main(argv: list[str]) -> int:
+    if {"-h", "--help"} & set(argv):
+        print(f"{USAGE}\n\nPrints the rows (0/1 digits) of a strength-t binary covering array "
+              f"over k columns: the full factorial for k <= t + 1, else the array this project "
+              f"builds offline and verifies for full t-way coverage.")
+        return 0
     args = {}
     for a in argv:
         key, eq, value = a.partition("=")
