@@ -148,7 +148,7 @@ EVAL_STARTS = ("train", "val")
 RESUMABLE_KEYS = ("threads", "logger", "progress", "device")
 # settings added after runs were already on disk, with the value that behaves as those runs
 # did: a saved config without them still matches when they have this value
-ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1}
+ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1, ("eval", "save_all_rollouts"): False}
 
 
 # ------------------------------------------------------------------------------ pieces
@@ -386,8 +386,9 @@ def run(cfg: DictConfig) -> float:
             train_wall += time.perf_counter() - t0
             bar.end_training(train_wall)
             bar.start_eval(k)
+            keep_all = bool(cfg.eval.save_all_rollouts)
             ev = scheduled_evaluation(eval_env, policy, seed, k, on_step=bar.eval_step,
-                                      keep_samples=bool(cfg.eval.save_best_rollouts))
+                                      keep_samples=bool(cfg.eval.save_best_rollouts) or keep_all)
             bar.end_eval(ev["wall_s"])
             ev["step"] = target
             ev["train_wall_s"] = train_wall  # training time spent to reach this policy
@@ -398,11 +399,16 @@ def run(cfg: DictConfig) -> float:
                 logger(ev["validation"], target)
             samples = ev.pop("samples", None)
             ev["eval_index"] = k
+            if keep_all and samples is not None:  # what sweeps.failures --eval k reads
+                (run_dir / "rollouts").mkdir(exist_ok=True)
+                with atomic_write(run_dir / "rollouts" / f"eval{k}.npz") as tmp:
+                    np.savez_compressed(tmp, step=target, successes=np.asarray(ev["successes"]),
+                                        **samples)
             best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
             if ev["return_mean"] > best_so_far:  # the policy behind the number tables report
                 checkpoint.save({"algorithm": cfg.algo.name, "acting": algo.acting_state_dict(),
                                  "evaluation": ev, "code": list(code)}, run_dir / "best.pt")
-                if samples is not None:
+                if samples is not None and cfg.eval.save_best_rollouts:
                     with atomic_write(run_dir / "best_rollouts.npz") as tmp:
                         np.savez(tmp, step=target, **samples)
             evaluations.append(ev)

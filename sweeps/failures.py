@@ -2,9 +2,11 @@
 demos never showed it.
 
     python -m sweeps.failures outputs/runs/bc/zero_noise/paper/demos200_seed0 [--out f.json]
+    python -m sweeps.failures <run dir> --eval 3     # evaluation 3 (eval.save_all_rollouts=true)
 
 Reads a run's best evaluation (`best_rollouts.npz`: every step's observation and action,
-`best.pt`: each rollout's success) and the expert dataset it trained on.
+`best.pt`: each rollout's success), or with `--eval k` any evaluation of a run trained with
+`eval.save_all_rollouts=true` (`rollouts/eval<k>.npz`), and the expert dataset it trained on.
 Per rollout, from its observations (per arm: [6-D rotation to the goal, goal - flange (m),
 cbrt(pin - hole) (m^(1/3)), EWMA force (N), EWMA torque (N m)]; the pin-hole offset here is
 the observed one, without noise at zero noise):
@@ -77,22 +79,29 @@ def analyse(obs: np.ndarray, rollout: np.ndarray, successes: list[bool],
             "failed_outside_demos": mean_outside(False), "seated_outside_demos": mean_outside(True)}
 
 
-def analyse_run(run_dir: Path) -> dict:
+def analyse_run(run_dir: Path, evaluation: int | None = None) -> dict:
     """A run's best evaluation so far (`best.pt` and `best_rollouts.npz`: a run still training
-    can be read too) against the expert data of its `config.yaml`."""
+    can be read too), or its evaluation `evaluation` (`rollouts/eval<k>.npz`), against the
+    expert data of its `config.yaml`."""
     from omegaconf import OmegaConf
 
     from algorithms.common import checkpoint
     from bimanual.dataset import dataset_dir, load_dataset
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
-    best = checkpoint.load(run_dir / "best.pt")["evaluation"]
-    samples = np.load(run_dir / "best_rollouts.npz")
+    if evaluation is None:
+        best = checkpoint.load(run_dir / "best.pt")["evaluation"]
+        samples = np.load(run_dir / "best_rollouts.npz")
+        successes, step = best["successes"], best["step"]
+    else:
+        samples = np.load(run_dir / "rollouts" / f"eval{evaluation}.npz")
+        successes, step = samples["successes"].tolist(), int(samples["step"])
     expert = load_dataset(dataset_dir(cfg.data.root, cfg.env.name, "train", cfg.env.scene.variant),
                           n_episodes=int(cfg.demos), verify=False)
-    out = analyse(samples["observation"], samples["rollout"], best["successes"],
+    out = analyse(samples["observation"], samples["rollout"], successes,
                   expert.data["observation"].numpy())
-    return {"run": str(run_dir), "best_step": best["step"], **out}
+    return {"run": str(run_dir), "evaluation": "best" if evaluation is None else evaluation,
+            "best_step" if evaluation is None else "step": step, **out}
 
 
 def main(argv=None) -> None:
@@ -101,14 +110,26 @@ def main(argv=None) -> None:
     p = cli.ArgParser(description=__doc__.split("\n\n")[0])
     p.add_argument("run", type=Path, help="a finished run directory of train.py")
     p.add_argument("--out", type=Path, default=None, help="also write the record as JSON here")
+    p.add_argument("--eval", type=int, default=None, dest="evaluation",
+                   help="this evaluation (0-based) instead of the best; needs a run trained "
+                        "with eval.save_all_rollouts=true")
     args = p.parse_args(argv)
-    for need in ("config.yaml", "best.pt", "best_rollouts.npz"):
+    if args.evaluation is None:
+        needs = ("config.yaml", "best.pt", "best_rollouts.npz")
+        how = "that has evaluated once, with eval.save_best_rollouts=true"
+    else:
+        needs = ("config.yaml", f"rollouts/eval{args.evaluation}.npz")
+        how = (f"trained with eval.save_all_rollouts=true that has run evaluation "
+               f"{args.evaluation} (0-based)")
+    for need in needs:
         if not (args.run / need).exists():
             print(f"error: {args.run / need} does not exist: give a run directory of train.py "
-                  f"that has evaluated once, with eval.save_best_rollouts=true", file=sys.stderr)
+                  f"{how}", file=sys.stderr)
             sys.exit(2)
-    rec = analyse_run(args.run)
-    print(f"{rec['run']} (best evaluation at step {rec['best_step']}): phases {rec['phases']}; "
+    rec = analyse_run(args.run, args.evaluation)
+    which = (f"best evaluation at step {rec['best_step']}" if args.evaluation is None
+             else f"evaluation {args.evaluation} at step {rec['step']}")
+    print(f"{rec['run']} ({which}): phases {rec['phases']}; "
           f"steps outside the demos' range: failed {rec['failed_outside_demos']}, "
           f"seated {rec['seated_outside_demos']}")
     for r in rec["rollouts"]:

@@ -1,6 +1,7 @@
 """sweeps.failures on hand-made rollouts: phases from the pin-hole features, the closest
 approach, and the steps outside the demos' range."""
 import numpy as np
+import pytest
 
 from sweeps import failures
 
@@ -27,3 +28,24 @@ def test_phases_offsets_and_what_lies_outside_the_demos():
     assert r[1]["outside_demos"] == 1.0 and r[1]["most_outside"] == "force"  # 30 N: never in the demos
     assert r[3]["outside_demos"] == 1.0  # 100 mm: beyond the demos' 50
     assert r[0]["success"] and not r[3]["success"]
+
+
+@pytest.mark.slow
+def test_any_evaluation_of_a_run_that_kept_them_all(tmp_path, capsys):
+    """eval.save_all_rollouts=true keeps every evaluation's rollouts; sweeps.failures --eval k
+    reads one (a swing between evaluations can be looked into after the run)."""
+    from helpers import train
+
+    run = tmp_path / "run"
+    got = train([f"hydra.run.dir={run}", "eval.save_all_rollouts=true"], tmp_path)
+    assert got.returncode == 0, got.stderr
+    assert sorted(p.name for p in (run / "rollouts").iterdir()) == ["eval0.npz", "eval1.npz"]
+    with np.load(run / "rollouts" / "eval1.npz") as z, np.load(run / "best_rollouts.npz") as b:
+        assert len(z["successes"]) == 2 and z["observation"].shape[1] == 36
+        if int(b["step"]) == int(z["step"]):  # the best is the last: the same rollouts
+            assert np.array_equal(z["observation"], b["observation"])
+    failures.main([str(run), "--eval", "1"])
+    assert "evaluation 1 at step 200" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as e:
+        failures.main([str(run), "--eval", "7"])
+    assert e.value.code == 2

@@ -43,6 +43,7 @@ eval:
   horizon: ${env.task.eval_horizon}
   train_horizon: ${env.task.train_horizon}   # horizon of training rollouts (DAgger)
   save_best_rollouts: true
+  save_all_rollouts: false  # true: every evaluation's rollouts too, rollouts/eval<k>.npz (sweeps.failures --eval k)
   video: false         # true: when the run ends, record the best evaluation's first rollout (video.py)
 
 hydra:
