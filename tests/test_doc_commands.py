@@ -12,8 +12,9 @@ A command that is neither (another program) fails the test naming its file and l
 does a placeholder (`<run dir>`) the test cannot fill. Optional parts in brackets
 (`[rollouts=3]`) are left out; placeholders get a real value (a shipped run record, a level).
 A command the page shows failing (the next line is `error: ...`, or `#   error: ...` in a bash
-block) must fail with exactly that line. Everything runs in a copy of the repository with
-the files of docs/adding-an-algorithm.md's example written, as a reader who followed it has.
+block) must fail with exactly that line. Everything runs in a copy of the repository as a
+fresh clone has it; the guide's commands (docs/adding-an-algorithm.md) in a copy with its
+files written, as a reader who followed it has.
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ PLACEHOLDERS = {
     "run dir": RECORD, "run": RECORD, "runs": "results/paper", "dest": "{tmp}/records",
     "name": "bc", "algo": "bc", "level": "zero_noise", "env": "zero_noise", "N": "2",
     "variant": "reference", "file": "{tmp}/export", "episodes": "2", "campaign": "evidence_cpu",
+    "a": "act", "s": "0",
 }
 RUN = {  # cheap commands, run as written in a copy of the repository
     "python train.py experiment=smoke",
@@ -76,7 +78,7 @@ def commands() -> list[Command]:
                 after = lines[i + 1].lstrip("# ").strip()
                 expect = after if after.startswith("error:") else None
                 if m.group(1) == "bash" and ln and not ln.startswith("#"):
-                    out.append(Command(name, first + i, ln.split("  #")[0].strip(), expect))
+                    out.append(Command(name, first + i, re.split(r"\s+#\s", ln)[0].strip(), expect))
                 elif ln.startswith("$ "):
                     out.append(Command(name, first + i, ln[2:].strip(), expect))
         prose = re.sub(r"```.*?```", lambda m: "\n" * m.group(0).count("\n"), text, flags=re.S)
@@ -160,6 +162,13 @@ def test_every_command_is_run_or_checked():
     assert ran == RUN, f"RUN lists commands no page has: {sorted(RUN - ran)}"
 
 
+def test_the_guides_optional_files_are_found():
+    files = guide_files()
+    assert {"conf/train/hparams_search/mean.yaml", "conf/sensitivity/mean.yaml",
+            "algorithms/mean.py"} <= set(files)
+    assert files["conf/sensitivity/mean.yaml"].startswith("batch_size: numeric")
+
+
 def test_a_command_edited_wrong_is_caught(tmp_path):
     bad = Command("docs/x.md", 3, "python train.py algo=bcc")
     got = subprocess.run(check_argv(normalise(bad), tmp_path), cwd=ROOT, capture_output=True,
@@ -172,18 +181,32 @@ def test_a_command_edited_wrong_is_caught(tmp_path):
         "algo=bc", "seed=0", "x=[1,2]"]
 
 
-def copy_of_repository(dest: Path) -> Path:
-    """The tracked and untracked (not ignored) files, as a fresh clone would have them, plus
-    what a reader of the pages has written by then (the guide's example, a tuned set)."""
+GUIDE = "docs/adding-an-algorithm.md"
+
+
+def guide_files() -> dict[str, str]:
+    """The guide's example files and its optional ones (a search space, a sensitivity design:
+    "`conf/...yaml` (then ...):" followed by a block); the Slurm entry edits a file, so it is
+    left out (its command only composes with the entry there)."""
     from test_adding_an_algorithm import example_files
 
+    text = (ROOT / GUIDE).read_text()
+    optional = text[text.index("### Optional"):]
+    found = re.findall(r"`((?:conf/train/hparams_search|conf/sensitivity)/[^`]+\.yaml)`[^`]*?(?:`[^`]*`[^`]*?)*:\n\n```\w*\n(.*?)^```",
+                       optional, re.M | re.S)
+    return {**example_files(), **dict(found)}
+
+
+def copy_of_repository(dest: Path, guide: bool) -> Path:
+    """The tracked and untracked (not ignored) files, as a fresh clone would have them, plus
+    what a reader has written by then: a tuned set, and with `guide` the guide's files."""
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
                            capture_output=True, text=True, check=True).stdout.split()
     for f in files:
         if (ROOT / f).is_file():
             (dest / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / f, dest / f)
-    for path, text in {**example_files(), **PREREQUISITES}.items():
+    for path, text in {**PREREQUISITES, **(guide_files() if guide else {})}.items():
         (dest / path).write_text(text)
     return dest
 
@@ -194,9 +217,11 @@ def test_every_documented_command_works(tmp_path):
     checks: dict[str, list[Command]] = {}
     for c in cmds:
         checks.setdefault(normalise(c), []).append(c)
-    repo = copy_of_repository(tmp_path / "repo")
+    plain = copy_of_repository(tmp_path / "repo", guide=False)
+    followed = copy_of_repository(tmp_path / "guide", guide=True)
 
     def attempt(text: str):
+        repo = followed if any(c.page == GUIDE for c in checks[text]) else plain
         env = dict(os.environ, PYTHONPATH=str(repo), WANDB_MODE="disabled")
         got = subprocess.run(check_argv(text, tmp_path), cwd=repo, capture_output=True,
                              text=True, timeout=900, env=env)
