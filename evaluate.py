@@ -40,7 +40,15 @@ def load_run(run_dir: Path, ckpt: str):
     if ckpt not in CKPTS:
         raise ConfigError(f"ckpt={ckpt!r}; valid: {', '.join(CKPTS)}")
     cfg_path, ckpt_path = run_dir / "config.yaml", run_dir / CKPTS[ckpt]
+    if not run_dir.is_dir():
+        raise ConfigError(f"run={run_dir}: no such directory; give a run directory of train.py "
+                          f"(e.g. outputs/runs/bc/zero_noise/paper/demos200_seed0)")
     if not cfg_path.exists():
+        inside = sorted(p.parent for p in run_dir.rglob("config.yaml"))
+        if inside:
+            shown = ", ".join(str(p) for p in inside[:3]) + (", ..." if len(inside) > 3 else "")
+            raise ConfigError(f"run={run_dir} is a folder of runs ({len(inside)} inside), not a run: "
+                              f"pick one, e.g. {shown}")
         raise ConfigError(f"{cfg_path} does not exist: run=<dir> must be a run directory of train.py")
     if not ckpt_path.exists():
         if (run_dir / "results.json").exists():

@@ -62,6 +62,8 @@ def record_run(cfg: DictConfig) -> list[dict]:
                 frames[i].append((step[0], env.render(i, str(cfg.camera), int(cfg.width),
                                                       int(cfg.height))))
 
+    stored_returns = stored.get("returns") or []
+    kept = min(n, len(stored_returns))  # rollout i is the scored rollout i, whatever n
     ev = scheduled_evaluation(env, algo.acting_policy(), seed, k, keep_samples=False, on_step=grab)
     fps = int(cfg.fps or max(1, round(1.0 / (every * env.tasks[0].sim.control_dt))))
     out = Path(str(cfg.out)) if cfg.out is not None else run_dir / "videos"
@@ -75,10 +77,13 @@ def record_run(cfg: DictConfig) -> list[dict]:
         png = write_png(out / f"{stem}_strip.png", frame_strip(clip, int(cfg.strip_frames)))
         written.append({"rollout": i, "return": ret, "success": ok, "length": ev["lengths"][i],
                         "frames": len(clip), "video": str(mp4), "strip": str(png)})
+        scored = (f"the scored evaluation's rollout {i}" if i < kept else
+                  f"a new rollout: the evaluation scored {len(stored_returns)}")
         print(f"{mp4}: {len(clip)} frames at {fps} fps, return {ret:.2f}, "
-              f"{'success' if ok else 'no success'}")
-    stored_returns = stored.get("returns") or []
-    kept = min(n, len(stored_returns))  # rollout i is the scored rollout i, whatever n
+              f"{'success' if ok else 'no success'} ({scored})")
+    if n > kept and kept:
+        print(f"note: rollouts {kept}-{n - 1} go beyond the {kept} the evaluation scored: they "
+              f"come from the same streams but no stored number describes them")
     if horizon == int(run_cfg.eval.horizon) and kept and \
             [w["return"] for w in written[:kept]] != stored_returns[:kept]:
         print(f"note: these rollouts differ from the stored evaluation's first {kept} (returns "

@@ -113,8 +113,20 @@ def default_choices(config_file: Path) -> dict[str, tuple[str, str]]:
 
 
 # ------------------------------------------------------------------------------- help
-def clip(line: str, width: int) -> str:
-    return line if len(line) <= width else line[:width - 3].rstrip() + "..."
+GROUP_NOTES = {"hydra/launcher": "with -m: where the jobs run (processes, parallel, Slurm)"}
+
+
+def columns(left: str, note: str, width: int, gap: int = 1) -> list[str]:
+    """`left` then `note` wrapped at word boundaries into the lines' remaining width, each
+    continuation line indented under the note's first word (nothing is cut off)."""
+    import textwrap
+
+    if not note:
+        return [left.rstrip()]
+    start = len(left) + gap
+    room = max(width - start, 20)
+    wrapped = textwrap.wrap(note, room) or [""]
+    return [left + " " * gap + wrapped[0]] + [" " * start + w for w in wrapped[1:]]
 
 
 def help_text(prog: str, doc: str, config_dir: Path, config_name: str,
@@ -132,7 +144,12 @@ def help_text(prog: str, doc: str, config_dir: Path, config_name: str,
         for name, options in group_choices(config_dir).items():
             default, note = defaults.get(name, ("", ""))
             shown = "|".join(o + "*" * (o == default) for o in options) or "<name>"
-            lines.append(clip(f"  {name:<15} {shown:<44} {note}".rstrip(), width))
+            note = note or GROUP_NOTES.get(name, "")
+            if len(shown) > 44:  # a long list of options: its note on the next line
+                lines.append(f"  {name:<15} {shown}")
+                lines += columns(" " * 62, note, width)
+            else:
+                lines += columns(f"  {name:<15} {shown:<44}", note, width)
     lines += ["", "settings (key=value" + ("; a group's keys too: algo.lr=1e-3" if groups else "") + "):"]
     nested: dict[str, list[str]] = {}
     for key, value, note in settings(config_file):
@@ -140,10 +157,9 @@ def help_text(prog: str, doc: str, config_dir: Path, config_name: str,
         if rest:
             nested.setdefault(top, []).append(rest.split(".")[0])
             continue
-        line = f"  {key}={value}"
-        lines.append(clip(f"{line:<28}{note}" if note else line, width))
+        lines += columns(f"  {key}={value}".ljust(27), note, width)
     for top, keys in nested.items():
-        lines.append(clip(f"  {top}.<key>: {', '.join(dict.fromkeys(keys))}", width))
+        lines += columns(f"  {top}.<key>:", ", ".join(dict.fromkeys(keys)), width)
     if hydra:
         lines += ["", f"`{prog} --cfg job` prints every resolved value; --hydra-help: Hydra's flags."]
     return "\n".join(lines)

@@ -207,8 +207,12 @@ def load_dataset(folder: str | os.PathLike, n_episodes: int | None = None,
         if n_episodes < 1:
             raise DatasetError(f"demos must be >= 1, got {n_episodes}")
         if n_episodes > available:
+            scene = meta.get("scene", meta.get("config", {}).get("scene", {}).get("variant", "reference"))
             raise DatasetError(f"asked for {n_episodes} demos but {folder} holds {available}; "
-                               f"use demos<={available} or generate more (n={n_episodes})")
+                               f"use demos<={available}, or regenerate it with more: move "
+                               f"{folder} away, then `python -m bimanual.demos "
+                               f"env={meta.get('env', '<level>')} scene={scene} n={n_episodes}` "
+                               f"(with the same root=)")
         end = int(np.sum(meta["lengths"][:n_episodes]))
         data = data[:end]
         meta = dict(meta, n_episodes=n_episodes, lengths=meta["lengths"][:n_episodes])

@@ -32,7 +32,11 @@ def test_train_help_is_short_and_shows_only_train_choices():
     assert lines[0].startswith("usage: python train.py")
     examples = [ln for ln in lines if ln.strip().startswith("python train.py")]
     assert len(examples) >= 6
-    groups = [ln.split()[0] for ln in text.split("choices")[1].split("settings")[0].splitlines()[1:] if ln.strip()]
+    block = text.split("choices")[1].split("settings")[0].splitlines()[1:]
+    groups = [ln.split()[0] for ln in block if ln.startswith("  ") and ln[2] != " "]  # not a wrapped note
+    assert all(len(ln) <= 100 for ln in lines)
+    assert not any(ln.rstrip().endswith("...") for ln in lines)  # wrapped, never cut off
+    assert re.search(r"^ {62} a preset of the paper's protocol$", text, re.M)  # its own line, in the column
     assert groups == ["algo", "budget", "env", "experiment", "hparams_search", "hydra/launcher", "logger", "scene",
                       "tuned"]
     assert re.search(r"^  env +high_noise\|low_noise\|zero_noise\* ", text, re.M)  # no `base`

@@ -319,7 +319,8 @@ def test_reevaluation_elsewhere_and_bad_input(warm, tmp_path):
     assert len(out["evaluation"]["returns"]) == 3 and out["same_settings_as_stored"] is False
     # bad input: an error naming the file, nothing in the run directory changes
     snapshot = {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}
-    for args, msg in ((["run=" + str(tmp_path / "none")], "config.yaml does not exist"),
+    for args, msg in ((["run=" + str(tmp_path / "none")], "none: no such directory"),
+                      (["run=" + str(tmp_path)], "is a folder of runs (1 inside), not a run: pick one"),
                       ([f"run={run}", "ckpt=middle"], "valid: best, last")):
         bad = evaluate(args)
         assert bad.returncode != 0 and msg in bad.stderr, bad.stderr

@@ -144,7 +144,8 @@ class Algorithm:
 
     def acting_policy(self):
         """The acting policy: a `TensorDictModuleBase` that reads `observation` and writes
-        `action` and has `reset(n, seed)` (see `algorithms.common.policy.ActingPolicy`)."""
+        `action` and has `reset(n, seeds)`: n rollouts, each with its own seed, so rollout i
+        draws the same numbers whatever n is (see `algorithms.common.policy.ActingPolicy`)."""
         raise NotImplementedError
 
     def heldout(self, data, rows: torch.Tensor, streams, generator: torch.Generator) -> dict:
