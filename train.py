@@ -448,6 +448,9 @@ def run(cfg: DictConfig) -> float:
                                                 "hparam/best_success": float(best["success_rate"])})
     if cfg.eval.video:
         record_best_rollout(run_dir)
+    log.info("best evaluation %d/%d at step %d: return %.2f +- %.2f, success %.0f%%; the run: %s",
+             best["eval_index"] + 1, len(evaluations), best["step"], best["return_mean"],
+             best["return_se"], 100 * best["success_rate"], run_dir)
     return float(best["return_mean"])
 
 

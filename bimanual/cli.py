@@ -294,7 +294,12 @@ def hydra_entry(config_dir: Path, prog: str, doc: str, config_name: str = "confi
             check_required(config_file, overrides, prog)
             if not (SKIP_PRECHECK & set(flags)):
                 precheck(Path(config_dir), config_name, overrides, check)
-            return hydra_task()
+            try:
+                return hydra_task()
+            finally:  # a multirun whose job failed skips Hydra's end callback: its table here
+                from bimanual import multirun
+
+                multirun.flush()
 
         entry.__doc__ = task.__doc__
         return entry

@@ -354,3 +354,20 @@ def test_runs_saved_before_a_setting_existed_still_match(tmp_path):
     now["eval"]["workers"] = 2
     with pytest.raises(train_module.ConfigError, match="differs in: eval"):
         train_module.check_resumable(tmp_path, OmegaConf.create(now))
+
+
+@pytest.mark.slow
+def test_a_run_and_a_multirun_end_with_their_summaries(warm, tmp_path):
+    one = train(["algo=bc", f"hydra.run.dir={tmp_path}/one"], warm)
+    assert one.returncode == 0, one.stderr
+    last = [ln for ln in (one.stdout + one.stderr).splitlines() if "[train]" in ln][-1]
+    assert "best evaluation" in last and "success" in last and str(tmp_path / "one") in last
+    sweep = ["-m", "algo=bc", "algo.lr=1e-3,-1", f"hydra.sweep.dir={tmp_path}/sweep"]
+    r = train(sweep, warm)
+    out = r.stdout + r.stderr
+    assert r.returncode != 0  # a job failed: Hydra says so, and the table still comes
+    assert "1 done, 0 kept as finished, 1 failed; report: python -m sweeps.report runs=" in out
+    assert "algo.lr=-1" in out.split("job  state")[1]  # the failed job's one-line reason
+    again = train(["-m", "algo=bc", "algo.lr=1e-3", f"hydra.sweep.dir={tmp_path}/sweep"], warm)
+    assert "0 done, 1 kept as finished, 0 failed" in again.stdout + again.stderr
+    assert not list((tmp_path / "sweep").glob(".multirun-*"))  # the status files are gone

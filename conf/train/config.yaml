@@ -48,6 +48,9 @@ eval:
 
 hydra:
   output_subdir: null   # the run saves its own resolved config; Hydra never rewrites a run dir
+  callbacks:
+    job_summary:        # a multirun ends with a table of its jobs (bimanual/multirun.py)
+      _target_: bimanual.multirun.JobSummary
   job:
     chdir: false
     config:
