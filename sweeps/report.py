@@ -331,6 +331,12 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
                 for i in range(len(x))]
         page.links([tables.write_csv(tdir / f"records_{b}.csv", flat)])
     losses = tables.loss_curves(runs)
+    if not losses and any(r.kind == "training" for r in runs):
+        line = ("Training loss: left out, no run here has its CSV logs (records keep results, "
+                "not logs); `python -m sweeps.report runs=outputs/runs` on the machine that "
+                "trained them draws it.")
+        page.para(line)
+        echo.append(line)
     if losses:
         paths = figs.loss_chart(losses, budget, fdir / f"training_loss_{b}", formats)
         page.figure(paths, f"Training loss from the runs' CSV logs (the first of train/loss, "
@@ -353,6 +359,9 @@ def policy_videos(page: Page, runs: list[Run], per_run: int) -> None:
         if strips:
             found.append((r, strips))
     if not found:
+        if runs:
+            page.para("Policy videos: left out, no run here has any; "
+                      "`python video.py run=<run dir>` films one.")
         return
     page.heading("Policy videos")
     page.para(f"Evaluation rollouts recorded with `python video.py run=<run dir>` (or "

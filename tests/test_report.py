@@ -434,3 +434,22 @@ def test_the_readmes_results_table_is_the_reports():
     block = readme.split(README_BLOCK[0], 1)[1].split(README_BLOCK[1], 1)[0]
     assert block == grid.markdown(), ("the README's results table is stale: regenerate it with "
                                       "`python -m sweeps.report runs=results readme=README.md`")
+
+
+def test_a_figure_without_data_is_one_line_naming_what_makes_it(tmp_path):
+    """Records carry results, not logs or videos: the report says so instead of drawing an
+    empty figure."""
+    from omegaconf import OmegaConf
+
+    from sweeps.report import build_report
+
+    fake_run(tmp_path / "runs", "a", seed=0)
+    cfg = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "report" / "config.yaml")
+    cfg.runs, cfg.out = str(tmp_path / "runs"), str(tmp_path / "out")
+    cfg.bootstrap.resamples = 20
+    cfg.figures.formats = ["png"]
+    echo = build_report(cfg, tmp_path / "out")
+    page = (tmp_path / "out" / "report.md").read_text()
+    assert any(e.startswith("Training loss: left out") for e in echo)
+    assert "python video.py run=<run dir>" in page
+    assert not list((tmp_path / "out" / "figures").glob("training_loss_*"))
