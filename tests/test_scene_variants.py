@@ -165,3 +165,14 @@ def test_an_imported_course_runs_in_each_variant(variant, demos):
     task = QuadInsert(sim, cfg, np.random.default_rng(0))
     ep = expert_episode(task, PathInsertionExpert(task), done, cfg.task.eval_horizon)
     assert ep["success"], (variant, ep["length"])
+
+
+@pytest.mark.slow
+def test_make_env_takes_the_scene(demos):
+    from bimanual import make_env
+
+    env = make_env("high_noise", scene="realistic", demos=demos, num_envs=2)
+    assert env.cfg.scene.variant == "realistic" and env.cfg.name == "high_noise"
+    assert env.reset()["observation"].shape == (2, 36)
+    with pytest.raises(ValueError, match="unknown scene 'nope'; valid ones: realistic, reference"):
+        make_env("zero_noise", scene="nope", demos=demos)
