@@ -61,6 +61,12 @@ class BimanualEnv(EnvBase):
         self.n = num_envs or 1
         self.horizon = int(horizon or cfg.task.eval_horizon)
         base = Simulation(cfg.scene)
+        sizes = {len(d.grasp_state) for d in self.demos if d.grasp_state is not None}
+        if sizes - {base.state_size}:
+            raise ValueError(f"these original demos' start states hold {sorted(sizes)} values, "
+                             f"this scene ({cfg.scene.variant}) has {base.state_size}: they were "
+                             f"made in another scene variant; make them in this one (make_env "
+                             f"without demos=, or bimanual.demos with scene={cfg.scene.variant})")
         sims = [base] + [Simulation(cfg.scene, base.scene) for _ in range(self.n - 1)]
         self.batch = QuadInsertBatch(sims, cfg, [np.random.default_rng() for _ in sims])
         self.tasks = [self.batch.view(i) for i in range(self.n)]  # per-simulation views

@@ -171,8 +171,11 @@ def test_an_imported_course_runs_in_each_variant(variant, demos):
 def test_make_env_takes_the_scene(demos):
     from bimanual import make_env
 
-    env = make_env("high_noise", scene="realistic", demos=demos, num_envs=2)
+    env = make_env("high_noise", scene="realistic", num_envs=2, overrides=["num_start_states=1"],
+                   progress=False)
     assert env.cfg.scene.variant == "realistic" and env.cfg.name == "high_noise"
     assert env.reset()["observation"].shape == (2, 36)
+    with pytest.raises(ValueError, match="made in another scene variant"):
+        make_env("zero_noise", scene="realistic", demos=demos)  # start states of the reference
     with pytest.raises(ValueError, match="unknown scene 'nope'; valid ones: realistic, reference"):
         make_env("zero_noise", scene="nope", demos=demos)
