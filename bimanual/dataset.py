@@ -147,6 +147,11 @@ def write_dataset(folder: Path, episodes: list[dict], meta: dict,
     return folder
 
 
+def scene_of(meta: dict) -> str | None:
+    """The scene variant a dataset was made in (older metadata has it only in its config)."""
+    return meta.get("scene", meta.get("config", {}).get("scene", {}).get("variant"))
+
+
 class ExpertDataset:
     """A validated dataset: `.data` (TensorDict, memory-mapped) and `.meta`."""
 
@@ -163,7 +168,7 @@ class ExpertDataset:
         files = json.dumps(self.meta.get("checksum", {}), sort_keys=True).encode()
         return {"fingerprint": self.meta.get("fingerprint"),
                 "checksum": hashlib.sha256(files).hexdigest(),
-                "scene": self.meta.get("scene", self.meta.get("config", {}).get("scene", {}).get("variant")),
+                "scene": scene_of(self.meta),
                 "episodes": self.n_episodes}
 
     def episode_slices(self) -> list[slice]:
@@ -207,7 +212,7 @@ def load_dataset(folder: str | os.PathLike, n_episodes: int | None = None,
         if n_episodes < 1:
             raise DatasetError(f"demos must be >= 1, got {n_episodes}")
         if n_episodes > available:
-            scene = meta.get("scene", meta.get("config", {}).get("scene", {}).get("variant", "reference"))
+            scene = scene_of(meta) or "reference"
             raise DatasetError(f"asked for {n_episodes} demos but {folder} holds {available}; "
                                f"use demos<={available}, or regenerate it with more: move "
                                f"{folder} away, then `python -m bimanual.demos "
