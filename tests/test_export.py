@@ -71,7 +71,7 @@ def test_existing_output_needs_overwrite(root, tmp_path):
 
 @pytest.mark.slow
 def test_missing_dataset_and_unknown_format(root, tmp_path):
-    with pytest.raises(DatasetError, match=r"high_noise/train.*bimanual.demos env=high_noise n=200"):
+    with pytest.raises(DatasetError, match=r"high_noise/train.*bimanual.demos env=high_noise scene=reference n=200"):
         export("high_noise", tmp_path / "x.hdf5", root=root)
     with pytest.raises(SystemExit, match="valid: robomimic"):
         main([f"root={root}", f"out={tmp_path / 'x.hdf5'}", "format=d4rl"])

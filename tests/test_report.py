@@ -372,9 +372,10 @@ def test_sensitivity_rows_and_search_trials_find_their_tables(tmp_path):
     spider = {r["metric"]: r for r in read_csv(out / "tables" / "spider_cpu.csv")}
     assert float(spider["hyperparameter tolerance"]["value"]) == pytest.approx(40.0)
     assert spider["hyperparameter tolerance"]["n"] == "2"
-    w = read_csv(out / "tables" / "wasserstein_cpu.csv")
-    assert w[0]["wasserstein"] == "" and "best_rollouts.npz" in w[0]["note"]
+    # no run has rollouts to compare: one line saying so and what makes the data, no empty table
+    assert not (out / "tables" / "wasserstein_cpu.csv").exists()
     page = (out / "index.html").read_text()
+    assert "Wasserstein distance to the expert (zero_noise, 200 demos): left out, no best_rollouts.npz" in page
     assert "Table III" in page and "sensitivity_cpu.tex" in page
 
 

@@ -1,6 +1,7 @@
 """train.py end to end: smoke runs, multirun, resume after a kill, bad input."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -332,7 +333,7 @@ def test_reevaluation_elsewhere_and_bad_input(warm, tmp_path):
     (other / "checkpoint.pt").unlink()  # a finished run's record without its checkpoint
     bad = evaluate([f"run={other}", "ckpt=last"])
     assert bad.returncode != 0 and "is the record of a finished run" in bad.stderr
-    assert "python train.py algo=bc" in bad.stderr  # how to get the policy back
+    assert re.search(r"`python train\.py [^`]*algo=bc[^`]*`", bad.stderr), bad.stderr  # how to get it back
     (other / "config.yaml").write_text((run / "config.yaml").read_text().replace("name: bc", "name: act", 1))
     shutil.copy(run / "best.pt", other / "best.pt")
     bad = evaluate([f"run={other}"])
