@@ -3,7 +3,7 @@ seed: 2
 threads: 1
 device: auto
 precision: '32'
-progress: false
+progress: true
 run_tag: ''
 study: null
 trial: null
