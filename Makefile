@@ -49,7 +49,7 @@ endif
 install: $(STAMP)
 
 test: $(STAMP)
-	WANDB_MODE=disabled $(BIN)/python -m pytest -q tests
+	WANDB_MODE=disabled $(BIN)/python -m pytest -q --durations=25 tests
 
 # the suite without the tests marked slow (subprocess runs, worker processes, learning checks,
 # downloads): about a minute and a half on two cores
@@ -64,6 +64,8 @@ bench: $(STAMP)
 	$(BIN)/python -m bimanual.bench --out outputs/bench/env.json
 	$(BIN)/python -m algorithms.bench --out outputs/bench/policies.json
 	$(BIN)/python -m algorithms.bench --draws --out outputs/bench/draws.json
+	$(BIN)/python -m algorithms.collection_bench --out outputs/bench/collection.json
+	$(BIN)/python -m bimanual.startup_bench --out outputs/bench/startup.json
 
 # the six algorithms on one GPU: training fp32/bf16, determinism, cross-device acting, resume,
 # throughput and a paper-run projection (outputs/bench/gpu.json); without CUDA it says so

@@ -20,35 +20,25 @@ checkpoint; a finished one is never overwritten. The Hydra main returns the best
 """
 from __future__ import annotations
 
-import functools
 import json
 import logging
 import multiprocessing as mp
-import os
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
-import bimanual  # noqa: F401  (first: headless rendering, then torch before MuJoCo's renderer)
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from hydra.types import RunMode  # noqa: E402
-from omegaconf import DictConfig, OmegaConf  # noqa: E402
+# light imports only: `--help` and an impossible setting answer before torch, TorchRL or
+# MuJoCo load (they load in `run`, once the settings are known to work)
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
 
-from algorithms.common import base, checkpoint  # noqa: E402
-from algorithms.common.evaluation import evaluation_steps, scheduled_evaluation  # noqa: E402
-from algorithms.common.progress import RunProgress  # noqa: E402
-from algorithms.common.numerics import PRECISIONS, configure, device_record  # noqa: E402
-from algorithms.common.validation import validate  # noqa: E402
-from bimanual import cli, provenance, seeding  # noqa: E402
-from bimanual.config import CONF_DIR  # noqa: E402
-from bimanual.files import atomic_write, write_json_atomic  # noqa: E402
-from bimanual.seeding import Purpose  # noqa: E402
-from bimanual.stats import json_number  # noqa: E402
-from sweeps import sensitivity  # noqa: E402
+from algorithms.common.run_settings import ConfigError, check_config, check_resumable
+from algorithms.config import learns_from_demos
+from bimanual import cli
+from bimanual.config import CONF_DIR, validate_env_config
+from sweeps import sensitivity
 
 cli.register_resolvers()
 
@@ -64,7 +54,7 @@ def spawnable_start_method() -> None:
 def protocol_demos(algo: str, counts: str) -> str:
     """The demo counts a protocol sweeps for `algo`: all of `counts`, or only the largest for
     an algorithm taught by an oracle (its runs are replicated across counts at analysis)."""
-    if base.algorithm_class(algo).learns_from_demos:
+    if learns_from_demos(algo):
         return counts
     return str(max(int(c) for c in str(counts).split(",")))
 
@@ -73,235 +63,25 @@ OmegaConf.register_new_resolver("protocol_demos", protocol_demos, replace=True)
 log = logging.getLogger("train")
 
 
-class ConfigError(ValueError):
-    """A setting that cannot work; raised before any training."""
-
-
-DEVICES = "auto | cpu | cuda | cuda:N"
-
-
-def check_eval_workers(rollouts: int, workers: int) -> None:
-    """Each evaluation process steps the same share of the rollouts."""
-    if workers < 1:
-        raise ConfigError(f"eval.workers={workers} must be >= 1")
-    if rollouts % workers:
-        raise ConfigError(f"eval.rollouts={rollouts} must be a multiple of eval.workers={workers} "
-                          f"(each process steps the same share)")
-
-
-INTEGER_KEYS = ("demos", "seed", "threads", "eval.num_evals", "eval.rollouts", "eval.workers",
-                "eval.policy_block", "eval.val_rows", "eval.horizon", "eval.train_horizon")
-
-
-def check_config(cfg: DictConfig) -> base.AlgoConfig:
-    """Impossible settings fail here, naming the key and the fix: the algorithm's own keys
-    through its typed config, the shared ones below. Returns the typed algorithm config."""
-    for key in INTEGER_KEYS:
-        value = OmegaConf.select(cfg, key)
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise ConfigError(f"{key}={value!r} must be an integer")
-    algo = base.typed_config(cfg.algo)
-    if cfg.demos < 1:
-        raise ConfigError(f"demos={cfg.demos} must be >= 1")
-    if cfg.seed < 0:
-        raise ConfigError(f"seed={cfg.seed} must be >= 0")
-    for key in ("num_evals", "rollouts", "horizon"):
-        if cfg.eval[key] < 1:
-            raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
-    check_eval_workers(int(cfg.eval.rollouts), int(cfg.eval.workers))
-    if int(cfg.eval.policy_block) < 1:
-        raise ConfigError(f"eval.policy_block={cfg.eval.policy_block} must be >= 1 (rollouts per "
-                          f"network call while acting; 10 by default)")
-    if cfg.eval.starts not in EVAL_STARTS:
-        raise ConfigError(f"eval.starts={cfg.eval.starts!r} is not a valid choice; valid: "
-                          f"{', '.join(EVAL_STARTS)} (train: the training demos' starts, as the "
-                          f"paper; val: held-out validation demos)")
-    if str(cfg.precision) not in PRECISIONS:
-        raise ConfigError(f"precision={cfg.precision!r}; valid: {', '.join(PRECISIONS)}")
-    if cfg.threads < 1:
-        raise ConfigError(f"threads={cfg.threads} must be >= 1")
-    resolve_device(str(cfg.device))
-    return algo
-
-
-def resolve_device(name: str) -> torch.device:
-    """`auto` = CUDA when available, else CPU; an unavailable CUDA device is an error."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    try:
-        dev = torch.device(name)
-    except RuntimeError as err:
-        raise ConfigError(f"device={name!r} is not a device; valid: {DEVICES}") from err
-    if dev.type not in ("cpu", "cuda"):
-        raise ConfigError(f"device={name!r}; valid: {DEVICES}")
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise ConfigError(f"device={name} but this machine has no CUDA device; use device=cpu "
-                              f"or device=auto")
-        if dev.index is not None and dev.index >= torch.cuda.device_count():
-            raise ConfigError(f"device={name} but only {torch.cuda.device_count()} CUDA device(s)")
-    return dev
-
-
-EVAL_STARTS = ("train", "val")
-# keys that may change between a run and its resume (a GPU run may resume on a CPU)
-RESUMABLE_KEYS = ("threads", "logger", "progress", "device")
-# settings added after runs were already on disk, with the value that behaves as those runs
-# did: a saved config without them still matches when they have this value
-ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1, ("eval", "save_all_rollouts"): False}
-
-
-# ------------------------------------------------------------------------------ pieces
-def load_expert_data(cfg, env_cfg):
-    from bimanual.dataset import dataset_dir, load_dataset
-    from bimanual.demos import config_fingerprint
-
-    folder = dataset_dir(cfg.data.root, env_cfg.name, "train", env_cfg.scene.variant)
-    ensure_split(cfg, env_cfg, "train", max(int(cfg.demos), int(cfg.data.generate_n)))
-    return load_dataset(folder, n_episodes=int(cfg.demos),
-                        expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
-
-
-def load_heldout(cfg, env_cfg, dataset):
-    """The validation split's expert transitions for `eval.validation` (generated on first
-    use, as `eval.starts=val` generates its demos), or None when it is off."""
-    from algorithms.common.validation import HeldOut
-    from bimanual.dataset import dataset_dir, load_dataset
-    from bimanual.demos import config_fingerprint
-
-    if not cfg.eval.validation:
-        return None
-    if int(cfg.eval.val_rows) < 1:
-        raise ConfigError(f"eval.val_rows={cfg.eval.val_rows} must be >= 1 (or set "
-                          f"eval.validation=false)")
-    ensure_split(cfg, env_cfg, "val", int(cfg.data.generate_n_val))
-    val = load_dataset(dataset_dir(cfg.data.root, env_cfg.name, "val", env_cfg.scene.variant),
-                       expect_fingerprint=config_fingerprint(env_cfg, with_noise=True))
-    return HeldOut.from_data(val.data, dataset.data["action"], int(cfg.eval.val_rows))
-
-
-def ensure_split(cfg, env_cfg, split: str, n: int) -> None:
-    """Generate a missing dataset split (safe when concurrent jobs need the same one)."""
-    from bimanual.dataset import dataset_dir
-    from bimanual.demos import ensure_dataset
-
-    folder = dataset_dir(cfg.data.root, env_cfg.name, split, env_cfg.scene.variant)
-    if (folder / "meta.json").exists():
-        return
-    if not cfg.data.generate_if_missing:
-        raise ConfigError(f"no dataset at {folder}; generate it with `python -m bimanual.demos "
-                          f"env={env_cfg.name} scene={env_cfg.scene.variant} n={n}` or set "
-                          f"data.generate_if_missing=true")
-    log.info("dataset %s is missing: generating %d expert episodes (or waiting for the job "
-             "that is)", folder, n)
-    ensure_dataset(env_cfg, split, n, cfg.data.root, cfg.data.originals, seed=0,
-                   workers=int(cfg.data.workers), lock_timeout_s=float(cfg.data.lock_timeout_s))
-
-
-def start_demos(cfg, env_cfg, dataset, split: str):
-    """The original demos of a split whose post-grasp states start episodes: `train` (the
-    training demos; training rollouts and, as in the paper, evaluation) or `val` (held out)."""
-    from bimanual.course import load_demos
-    from bimanual.demos import config_fingerprint
-
-    if split == "val":
-        ensure_split(cfg, env_cfg, "val", int(cfg.data.generate_n_val))
-        tag = config_fingerprint(env_cfg)  # validation demos are always our own
-    else:
-        tag = "imported" if dataset.meta.get("imported") else config_fingerprint(env_cfg)
-    return load_demos(Path(cfg.data.originals) / tag / f"{split}.npz")
-
-
-def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
-    """A run directory is continued (or, finished, kept by a sweep) only by the config that
-    wrote it (threads/logger may differ)."""
-    saved_path = run_dir / "config.yaml"
-    if not saved_path.exists():
-        return
-    saved = OmegaConf.to_container(OmegaConf.load(saved_path))
-    now = OmegaConf.to_container(OmegaConf.create(OmegaConf.to_yaml(cfg, resolve=True)))
-    if "budget" not in saved:  # runs from before the budget was a setting: it is in their path
-        saved["budget"] = now.get("budget")
-    for (group, key), value in ADDED_SETTINGS.items():
-        if (isinstance(saved.get(group), dict) and key not in saved[group]
-                and now.get(group, {}).get(key) == value):
-            saved[group][key] = value
-    diff = sorted(k for k in set(saved) | set(now)
-                  if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k))
-    if diff:
-        raise ConfigError(f"{run_dir} holds a run made with other settings "
-                          f"(differs in: {', '.join(diff)}); resume it with its own settings, "
-                          f"pass run_tag=<label> for a new run, or delete the folder")
-
-
-class Loggers:
-    """TorchRL loggers side by side: CSV always, wandb (offline by default), TensorBoard."""
-
-    def __init__(self, cfg, run_dir: Path, name: str):
-        from torchrl.record.loggers import CSVLogger
-
-        self.backends = []
-        for b in cfg.logger.backends:
-            if b == "csv":
-                self.backends.append(CSVLogger(name, log_dir=str(run_dir / "logs")))
-            elif b == "wandb":
-                if os.environ.get("WANDB_MODE") == "disabled":
-                    continue
-                from torchrl.record.loggers import WandbLogger
-                self.backends.append(WandbLogger(name, offline=os.environ.get("WANDB_MODE") != "online",
-                                                 save_dir=str(run_dir), project=cfg.logger.project,
-                                                 config=OmegaConf.to_container(cfg, resolve=True)))
-            elif b == "tensorboard":
-                from torchrl.record.loggers import TensorboardLogger
-                self.backends.append(TensorboardLogger(name, log_dir=str(run_dir / "tensorboard")))
-            else:
-                raise ConfigError(f"unknown logger backend {b!r}; valid: csv, wandb, tensorboard")
-
-    def __call__(self, metrics: dict, step: int) -> None:
-        for b in self.backends:
-            for k, v in metrics.items():
-                b.log_scalar(k, float(v), step=step)
-
-    def hparams(self, params: dict, metrics: dict) -> None:
-        """The run's record for TensorBoard's HParams table (settings beside their outcome);
-        wandb keeps the whole config already, CSV has results.json beside it."""
-        from torchrl.record.loggers import TensorboardLogger
-
-        flat = {k: v if isinstance(v, (int, float, str, bool)) else str(v) for k, v in params.items()}
-        for b in self.backends:
-            if isinstance(b, TensorboardLogger):
-                b.experiment.add_hparams(flat, metrics, run_name=".")
-                b.experiment.flush()
-
-
-def hparam_record(cfg: DictConfig, budget: str) -> dict:
-    """What the HParams table compares runs by: the protocol's keys and every algorithm key."""
-    algo = OmegaConf.to_container(cfg.algo, resolve=True)
-    return {"algo": cfg.algo.name, "env": cfg.env.name, "demos": int(cfg.demos),
-            "seed": int(cfg.seed), "budget": budget,
-            **{f"algo.{k}": v for k, v in algo.items() if k != "name"}}
-
-
-EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
-             "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-             "training", "validation", "device")
-ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
-
-
-def describe(evaluation: dict, per_rollout: bool = False) -> dict:
-    """The evaluation's record for results.json: JSON-valid, so `return_se` (NaN for a single
-    rollout: no spread can be estimated) is written as null."""
-    keys = EVAL_KEYS + (ROLLOUT_KEYS if per_rollout else ())
-    out = {k: evaluation[k] for k in keys if k in evaluation}  # a re-evaluation has no training
-    if "return_se" in out:
-        out["return_se"] = json_number(out["return_se"])
-    return out
-
-
 # ----------------------------------------------------------------------------------- run
 def run(cfg: DictConfig) -> float:
-    from bimanual import make_env
-    from bimanual.config import validate_env_config
+    # the heavy libraries, now that the settings are known to work
+    import functools
+    import time
+
+    import numpy as np
+    import torch
+
+    from algorithms.common import base, checkpoint
+    from algorithms.common.evaluation import describe, evaluation_steps, scheduled_evaluation
+    from algorithms.common.loggers import Loggers, hparam_record
+    from algorithms.common.numerics import configure, device_record, resolve_device
+    from algorithms.common.progress import RunProgress
+    from algorithms.common.run_data import load_expert_data, load_heldout, start_demos
+    from algorithms.common.validation import validate
+    from bimanual import make_env, provenance, seeding
+    from bimanual.files import atomic_write, write_json_atomic
+    from bimanual.seeding import Purpose
 
     spawnable_start_method()
     perturbation = sensitivity.apply_row(cfg)  # a sensitivity design row, before anything reads algo
@@ -479,8 +259,6 @@ class JobFailed(RuntimeError):
 
 def check_composed(cfg: DictConfig) -> None:
     """Everything that can be checked before Hydra makes the run folder."""
-    from bimanual.config import validate_env_config
-
     sensitivity.apply_row(cfg)
     check_config(cfg)
     validate_env_config(cfg.env)

@@ -3,12 +3,13 @@
     python video.py run=outputs/runs/bc/zero_noise/paper/demos200_seed0      # 3 rollouts, best.pt
     python video.py run=<run dir> rollouts=1 camera=pegs ckpt=last max_steps=300
 
-The policy comes back through `evaluate.restore_policy` (the one restore path) and is rolled
-out with the evaluation protocol (`run_evaluation`) in the run's env, from the run's evaluation
-starts, seeded as the stored evaluation: with the run's horizon, rollout i is rollout i of that
-evaluation. Each rollout i gives `<out>/rollout{i}_return{R}_{success|fail}.mp4` and a PNG strip
-of `strip_frames` frames side by side (`..._strip.png`) for reports; `out` defaults to
-`<run>/videos`. Settings and their defaults: `conf/video/config.yaml` (`python video.py --help`). A bad run directory is an
+The policy comes back through `algorithms.common.restore` (the one restore path) and is
+rolled out with the evaluation protocol (`run_evaluation`) in the run's env, from the run's
+evaluation starts, seeded as the stored evaluation: with the run's horizon, rollout i is
+rollout i of that evaluation. Each rollout i gives
+`<out>/rollout{i}_return{R}_{success|fail}.mp4` and a PNG strip of `strip_frames` frames side
+by side (`..._strip.png`) for reports; `out` defaults to `<run>/videos`. Settings and their
+defaults: `conf/video/config.yaml` (`python video.py --help`). A bad run directory is an
 error naming the missing file, and nothing is written. The scripted pick-up video is
 `python -m bimanual.video`.
 """
@@ -16,16 +17,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import bimanual  # noqa: F401  (first: headless rendering, then torch before MuJoCo's renderer)
-from omegaconf import DictConfig  # noqa: E402
+# light imports only: `--help` and a bad setting answer before torch or MuJoCo load
+from omegaconf import DictConfig
 
-from algorithms.common.evaluation import scheduled_evaluation  # noqa: E402
-from bimanual import cli, provenance  # noqa: E402
-from bimanual.config import CONF_ROOT  # noqa: E402
-from bimanual.video import frame_strip, write_png, write_video  # noqa: E402
-from algorithms.common.numerics import device_record  # noqa: E402
-from evaluate import restore_policy, why_not  # noqa: E402
-from train import ConfigError, start_demos  # noqa: E402
+from algorithms.common.run_settings import ConfigError, check_run_folder
+from bimanual import cli
+from bimanual.config import CONF_ROOT
 
 
 def check_settings(cfg: DictConfig) -> None:
@@ -40,10 +37,17 @@ def check_settings(cfg: DictConfig) -> None:
 def record_run(cfg: DictConfig) -> list[dict]:
     """Roll the run's policy out `rollouts` times, rendering every `every`-th step; write one
     mp4 and one PNG strip per rollout. Returns per rollout its return, success and files."""
-    from bimanual import make_env
-
     check_settings(cfg)
     run_dir = Path(str(cfg.run))
+    check_run_folder(run_dir, str(cfg.ckpt))
+    # the heavy libraries, now that the settings are known to work
+    from algorithms.common.evaluation import scheduled_evaluation
+    from algorithms.common.numerics import device_record
+    from algorithms.common.restore import restore_policy, why_not
+    from algorithms.common.run_data import start_demos
+    from bimanual import make_env, provenance
+    from bimanual.video import frame_strip, write_png, write_video
+
     algo, run_cfg, env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt), cfg.device)
     n, every = int(cfg.rollouts), int(cfg.every)
     demos = start_demos(run_cfg, env_cfg, dataset, str(run_cfg.eval.starts))

@@ -7,22 +7,11 @@ weights. Minibatches of 128 are drawn i.i.d. with replacement from the expert tr
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from algorithms.common.base import register, setting
+from algorithms.common.base import register
 from algorithms.common.data import sample_minibatches, transition_buffer
-from algorithms.common.gaussian import GaussianImitator, GaussianImitatorConfig
+from algorithms.common.gaussian import GaussianImitator
 from algorithms.common.networks import elastic_net
-
-
-@dataclass
-class BCConfig(GaussianImitatorConfig):
-    iterations: int = setting("gradient steps (one minibatch each)", length=True)
-    log_every: int = setting("gradient steps between training logs")
-
-    def validate(self) -> None:
-        super().validate()
-        self.need_positive("iterations", "log_every")
+from algorithms.config.bc import BCConfig
 
 
 @register

@@ -26,7 +26,8 @@ import torch
 from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
 
-from algorithms.common.base import Context, algo_config, build
+from algorithms.common.base import Context, build
+from algorithms.config import algo_config
 from bimanual.machine import machine, write_report
 
 os.environ.setdefault("TQDM_DISABLE", "1")

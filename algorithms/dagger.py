@@ -15,7 +15,6 @@ the normaliser.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
@@ -23,35 +22,12 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import Collector, MultiSyncCollector
 
-from algorithms.common.base import AlgoConfigError, register, setting
+from algorithms.common.base import register
 from algorithms.common.data import aggregate_buffer, buffer_state, load_buffer_state
-from algorithms.common.gaussian import GaussianImitator, GaussianImitatorConfig
+from algorithms.common.gaussian import GaussianImitator
+from algorithms.config.dagger import DAggerConfig
 from bimanual import seeding
 from bimanual.seeding import Purpose
-
-
-@dataclass
-class DAggerConfig(GaussianImitatorConfig):
-    rounds: int = setting("collect-and-refit rounds", length=True)
-    max_updates_per_round: int | None = setting("cap on refit minibatches per round; null: none",
-                                                length=True)
-    rollouts_per_round: int = setting("beta-mixed training rollouts collected per round")
-    epochs: int = setting("refit passes over the aggregate per round")
-    workers: int = setting("collector processes, one batched env each (1: this process)")
-    beta0: float = setting("share of expert actions in the first round's mixture")
-    beta_decay: float = setting("beta of round r = beta0 * beta_decay^r")
-
-    def validate(self) -> None:
-        super().validate()
-        self.need_positive("rounds", "rollouts_per_round", "epochs", "workers")
-        if self.rollouts_per_round % self.workers:
-            raise AlgoConfigError(
-                f"algo.rollouts_per_round={self.rollouts_per_round} must be a multiple of "
-                f"algo.workers={self.workers} (each process steps the same number of rollouts)")
-        if self.max_updates_per_round is not None:
-            self.need_positive("max_updates_per_round")
-        self.need_range("beta0", 0.0, 1.0)
-        self.need_range("beta_decay", 0.0, 1.0, lo_open=True)
 
 
 class BetaMixture(TensorDictModuleBase):
@@ -96,7 +72,6 @@ class DAgger(GaussianImitator):
     name = "dagger"
     Config = DAggerConfig
     unit = "rounds"
-    learns_from_demos = False  # labels come from the expert oracle on visited states
 
     def __init__(self, cfg: DAggerConfig, ctx):
         super().__init__(cfg, ctx)

@@ -32,8 +32,9 @@ from tensordict import TensorDict
 from algorithms.bench import (SyntheticDataset, bound_ms, inference, machine_limits,
                               training_rate)
 from algorithms.common import checkpoint
-from algorithms.common.base import Context, algo_config, build
+from algorithms.common.base import Context, build
 from algorithms.common.numerics import configure, device_record
+from algorithms.config import algo_config
 from bimanual.machine import machine, write_report
 
 ALGORITHMS = ("bc", "dagger", "gail", "act", "diffusion", "ibc")

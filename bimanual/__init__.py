@@ -10,15 +10,11 @@ from __future__ import annotations
 from bimanual.cli import setup_process
 
 # once per process, before MuJoCo or OpenGL load: headless EGL rendering unless MUJOCO_GL says
-# otherwise, offline wandb, quiet third-party loggers
+# otherwise, offline wandb, quiet third-party loggers. Nothing heavy loads here: a command
+# line checks its settings before torch, TorchRL or MuJoCo (`bimanual.native`) are imported.
 setup_process()
 
-# torch and torchrl (which pulls in triton) before anything loads MuJoCo's EGL/OSMesa
-# renderer through dm_control: the other order segfaults (Mesa llvmpipe vs triton)
-import torch  # noqa: E402,F401
-import torchrl  # noqa: E402,F401
-
-from bimanual.config import (EnvConfig, env_levels, load_env_config, scene_variants,
+from bimanual.config import (EnvConfig, env_levels, load_env_config, scene_variants,  # noqa: E402
                              validate_env_config)
 
 __all__ = ["make_env", "EnvConfig", "env_levels", "scene_variants", "load_env_config"]
@@ -40,6 +36,8 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
     workers: step the num_envs simulations in that many processes (`bimanual.parallel`).
     scene: the scene variant (`scene_variants()`) with a level name; default "reference".
     """
+    import torch
+
     from bimanual.course import OriginalDemo, load_demos
     from bimanual.demos import default_start_demos
     from bimanual.env import BimanualEnv

@@ -20,6 +20,7 @@ then targets and errors may be given without the batch axis.
 """
 from __future__ import annotations
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 import mujoco
 import numpy as np
 

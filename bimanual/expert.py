@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 import mujoco
 
 import numpy as np

@@ -14,6 +14,7 @@ decodes every simulation's action in one call.
 """
 from __future__ import annotations
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 import mujoco
 import numpy as np
 

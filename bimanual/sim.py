@@ -5,6 +5,7 @@ dm_control's named indexing is convenient but costs microseconds per lookup; the
 """
 from __future__ import annotations
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 import mujoco
 import numpy as np
 from dm_control import mjcf

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 import mujoco
 import numpy as np
 from dm_control import composer

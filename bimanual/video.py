@@ -4,7 +4,7 @@ policy videos of a training run (top-level `video.py`) write with.
     python -m bimanual.video --out outputs/videos/pickup.mp4 --seed 0 [--camera front]
 
 Policy videos need a trained policy, which only the top-level scripts can restore
-(`evaluate.restore_policy`; this package knows nothing above it), so they live in
+(`algorithms.common.restore`; this package knows nothing above it), so they live in
 `python video.py run=<run dir>`.
 """
 from __future__ import annotations

@@ -7,8 +7,9 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-import torch  # noqa: E402  (torch before MuJoCo's renderer)
+import torch  # noqa: E402
 
+from bimanual import native  # noqa: E402,F401  (torch and TorchRL before MuJoCo's renderer)
 from bimanual.config import EnvConfig, load_env_config  # noqa: E402
 
 

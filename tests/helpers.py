@@ -11,7 +11,8 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from algorithms.common.base import Context, algo_config, build
+from algorithms.common.base import Context, build
+from algorithms.config import algo_config
 
 ROOT = Path(__file__).resolve().parents[1]
 

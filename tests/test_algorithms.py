@@ -164,11 +164,11 @@ def test_dagger_collects_with_worker_processes(demos, cfg):
 def test_unknown_algorithm_key_lists_the_valid_ones():
     import pytest
 
-    from algorithms.common.base import AlgoConfigError, typed_config
+    from algorithms.config import AlgoConfigError, typed_config
 
     import dataclasses
 
-    from algorithms.common.base import algo_config
+    from algorithms.config import algo_config
 
     def values(name: str, **changed) -> dict:
         return {**dataclasses.asdict(algo_config(name)), **changed}
@@ -193,11 +193,13 @@ def test_each_setting_has_one_home():
     from omegaconf import MISSING, OmegaConf
 
     from algorithms.common.base import algorithm_class, registered
+    from algorithms.config import config_class, registered_names
 
     conf = Path(__file__).resolve().parents[1] / "conf" / "train"
-    assert sorted(p.stem for p in (conf / "algo").glob("*.yaml")) == registered()
-    for name in registered():
-        fields = dataclasses.fields(algorithm_class(name).Config)
+    assert sorted(p.stem for p in (conf / "algo").glob("*.yaml")) == registered_names() == registered()
+    for name in registered_names():
+        assert algorithm_class(name).Config is config_class(name), name
+        fields = dataclasses.fields(config_class(name))
         for f in fields:
             assert f.default == MISSING and f.default_factory is dataclasses.MISSING, (name, f.name)
             assert len(f.metadata.get("description", "")) > 10, (name, f.name)
@@ -222,18 +224,18 @@ def test_train_composes_what_algo_config_builds():
 
     from hydra import compose, initialize_config_dir
 
-    from algorithms.common.base import algo_config, registered, typed_config
+    from algorithms.config import algo_config, registered_names, typed_config
 
     conf = Path(__file__).resolve().parents[1] / "conf" / "train"
     with initialize_config_dir(config_dir=str(conf), version_base=None):
-        for name in registered():
+        for name in registered_names():
             for budget in ("paper", "smoke"):
                 composed = compose(config_name="config", overrides=[f"algo={name}", f"budget={budget}"])
                 assert typed_config(composed.algo) == algo_config(name, budget), (name, budget)
 
 
 def test_a_missing_value_names_its_file():
-    from algorithms.common.base import AlgoConfigError, typed_config
+    from algorithms.config import AlgoConfigError, typed_config
 
     with pytest.raises(AlgoConfigError, match=r"algo.iterations of bc has no value.*budget"):
         typed_config({"name": "bc", **{k: v for k, v in _bc_values().items() if k != "iterations"}})
@@ -244,6 +246,6 @@ def test_a_missing_value_names_its_file():
 def _bc_values() -> dict:
     import dataclasses
 
-    from algorithms.common.base import algo_config
+    from algorithms.config import algo_config
 
     return dataclasses.asdict(algo_config("bc"))

@@ -7,8 +7,9 @@ import torch
 from helpers import Actor, context, make, repeated_actions
 
 from algorithms.bench import SyntheticDataset
-from algorithms.common.base import AlgoConfigError, algo_config
-from algorithms.common.chunking import ChunkExecutor, check_horizons, window_indices
+from algorithms.common.chunking import ChunkExecutor, window_indices
+from algorithms.config import AlgoConfigError, algo_config
+from algorithms.config.chunked import check_horizons
 
 ACT_CFG = dict(epochs=2, batch_size=16, max_batches_per_epoch=2, lr=1e-4, weight_decay=1e-4,
                obs_horizon=4, action_horizon=4, pred_horizon=8, hidden=32, heads=4, ff=64,

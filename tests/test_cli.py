@@ -123,6 +123,35 @@ def test_every_entry_point_answers_help_and_names_a_missing_value(command):
     assert bare.stderr.strip().count("\n") == 0 and missing in bare.stderr, bare.stderr
 
 
+# what each entry point does before its settings are known to work: its help, and one bad
+# setting, in a fresh process (the libraries a previous test loaded would hide an import)
+LIGHT_PATHS = {
+    "train": "cli.help_text('python train.py', train.__doc__, CONF_DIR, 'config', groups=True)\n"
+             "try:\n    cli.precheck(CONF_DIR, 'config', ['algo.lr=-1'], train.check_composed)\n"
+             "except cli.UsageError as err:\n    print(err)",
+    "evaluate": "from omegaconf import OmegaConf\n"
+                "cfg = OmegaConf.load(CONF_ROOT / 'evaluate' / 'config.yaml')\n"
+                "cfg.run = 'no_such_run'\n"
+                "try:\n    evaluate.evaluate(cfg)\nexcept ValueError as err:\n    print(err)",
+    "video": "from omegaconf import OmegaConf\n"
+             "cfg = OmegaConf.load(CONF_ROOT / 'video' / 'config.yaml')\n"
+             "cfg.run = 'no_such_run'\n"
+             "try:\n    video.record_run(cfg)\nexcept ValueError as err:\n    print(err)",
+}
+
+
+@pytest.mark.parametrize("entry", list(LIGHT_PATHS))
+def test_help_and_a_bad_setting_load_neither_torch_nor_mujoco(entry):
+    code = (f"import sys\nimport {entry}\nfrom bimanual import cli\n"
+            f"from bimanual.config import CONF_DIR, CONF_ROOT\n{LIGHT_PATHS[entry]}\n"
+            f"print(sorted(m for m in ('torch', 'torchrl', 'mujoco', 'dm_control') if m in sys.modules))")
+    r = run("-c", code)
+    assert r.returncode == 0, r.stderr
+    said, loaded = r.stdout.strip().splitlines()[-2:]
+    assert ("algo.lr=-1" if entry == "train" else "no_such_run: no such directory") in said, said
+    assert loaded == "[]", loaded
+
+
 @pytest.mark.slow
 def test_a_config_error_leaves_no_run_folder(tmp_path):
     before = run("train.py", f"hydra.run.dir={tmp_path / 'early'}", "demos=0")

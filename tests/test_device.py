@@ -26,7 +26,8 @@ def _through_bytes(state):
 
 
 def test_cuda_is_refused_clearly_without_a_gpu():
-    from train import ConfigError, resolve_device
+    from algorithms.common.numerics import resolve_device
+    from algorithms.common.run_settings import ConfigError
 
     assert resolve_device("cpu") == torch.device("cpu")
     if torch.cuda.is_available():

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import torch
 
-from algorithms.common.base import AlgoConfigError, algo_config
+from algorithms.config import AlgoConfigError, algo_config
 from algorithms.gail import (Discriminator, GaussianActor, absorbing_charge,
                              discriminator_loss, learned_rewards)
 

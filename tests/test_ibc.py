@@ -11,7 +11,7 @@ from helpers import Actor, context, make, repeated_actions
 from tensordict import TensorDict
 from torch import nn
 
-from algorithms.common.base import AlgoConfigError, algo_config
+from algorithms.config import AlgoConfigError, algo_config
 from algorithms.ibc import IBC, langevin, step_sizes
 from bimanual.seeding import RolloutStreams, row_seeds
 

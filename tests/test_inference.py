@@ -9,7 +9,8 @@ import torch
 from tensordict import TensorDict
 
 from algorithms.bench import SyntheticDataset
-from algorithms.common.base import Context, algo_config, build
+from algorithms.common.base import Context, build
+from algorithms.config import algo_config
 from algorithms.diffusion import ConditionalUNet1D
 from bimanual.seeding import RolloutStreams, row_seeds
 

@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from algorithms.bench import SyntheticDataset
-from algorithms.common.base import Context, algo_config, build
+from algorithms.common.base import Context, build
+from algorithms.config import algo_config
 from algorithms.common.evaluation import scheduled_evaluation
 from bimanual import make_env
 from bimanual.config import load_env_config

@@ -105,7 +105,7 @@ def composed(algo, *overrides):
 
 
 def pairs(algo, *overrides):
-    from algorithms.common.base import typed_config
+    from algorithms.config import typed_config
 
     cfg = composed(algo, *overrides)
     return sensitivity.levels(sensitivity.load_factors(algo), typed_config(cfg.algo), 0.15)

@@ -33,7 +33,7 @@ def test_an_undefined_se_is_null_in_json():
     assert json_number(1.5) == 1.5 and isinstance(json_number(np.float32(2.0)), float)
     assert json_number(float("nan")) is None and json_number(float("inf")) is None
     assert json_number(None) is None
-    from train import describe
+    from algorithms.common.evaluation import describe
 
     record = describe({"step": 1, "return_mean": 2.0, "return_se": mean_se([2.0])[1],
                        "returns": [2.0]}, per_rollout=True)

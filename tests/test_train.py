@@ -346,15 +346,15 @@ def test_runs_saved_before_a_setting_existed_still_match(tmp_path):
     has them at the value that behaves as it did; any other value is a difference."""
     from omegaconf import OmegaConf
 
-    import train as train_module
+    from algorithms.common.run_settings import ConfigError, check_resumable
 
     now = {"seed": 0, "eval": {"rollouts": 2, "workers": 1}, "algo": {"name": "dagger", "workers": 1}}
     saved = {"seed": 0, "eval": {"rollouts": 2}, "algo": {"name": "dagger"}}
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(saved)))
-    train_module.check_resumable(tmp_path, OmegaConf.create(now))  # no error
+    check_resumable(tmp_path, OmegaConf.create(now))  # no error
     now["eval"]["workers"] = 2
-    with pytest.raises(train_module.ConfigError, match="differs in: eval"):
-        train_module.check_resumable(tmp_path, OmegaConf.create(now))
+    with pytest.raises(ConfigError, match="differs in: eval"):
+        check_resumable(tmp_path, OmegaConf.create(now))
 
 
 @pytest.mark.slow

@@ -5,69 +5,22 @@ algorithm only knows how to train for a budget, hand out its acting policy (one 
 module, used by evaluation and by every collector) and save or restore its whole state
 (networks, optimisers, random generators, replay buffers).
 
-Each algorithm owns a typed config: a dataclass that is the schema (each field's type, a
-one-line description, and `validate()`), with no values of its own. The values live in one
-place each: hyperparameters (the paper's best, as released with the authors' reference
-implementation) in `conf/train/algo/<name>.yaml`, training lengths in
-`conf/train/budget/<budget>/<name>.yaml`. An unknown key, a missing value or an impossible
-one fails before anything runs, naming the key and the fix.
+Each algorithm's typed config (the schema of its settings, with no values) lives apart, in
+`algorithms.config.<name>`, which imports no torch: a command line is checked before this
+module loads.
 """
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import difflib
 import importlib
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 import torch
-from omegaconf import MISSING, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
 
-
-class AlgoConfigError(ValueError):
-    """An algorithm setting that cannot work; raised before any training."""
-
-
-def setting(description: str, length: bool = False):
-    """A field of an algorithm's config schema: its type comes from the annotation, its value
-    from `conf/train/algo/<name>.yaml` (or, for `length=True` fields, the training length,
-    from `conf/train/budget/<budget>/<name>.yaml`); a value missing there is an error."""
-    return dataclasses.field(default=MISSING, metadata={"description": description,
-                                                        "length": length})
-
-
-@dataclass
-class AlgoConfig:
-    """Base of the algorithms' config schemas; `name` selects the algorithm."""
-
-    name: str = setting("the algorithm: a registered name (its module in algorithms/)")
-
-    def validate(self) -> None:
-        """Raise `AlgoConfigError` naming the key and the fix; subclasses extend it."""
-
-    # helpers for subclasses' validate()
-    def need_positive(self, *keys: str) -> None:
-        for k in keys:
-            v = getattr(self, k)
-            values = v if isinstance(v, (list, tuple)) else [v]
-            if v is None or any(x is None or not x > 0 for x in values):
-                raise AlgoConfigError(f"algo.{k}={v} is impossible: it must be > 0 "
-                                      f"(e.g. algo.{k}=<a positive value>)")
-
-    def need_range(self, key: str, lo: float, hi: float, lo_open=False, hi_open=False) -> None:
-        v = getattr(self, key)
-        ok = (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-        if not ok:
-            lb, rb = "(" if lo_open else "[", ")" if hi_open else "]"
-            raise AlgoConfigError(f"algo.{key}={v} must lie in {lb}{lo}, {hi}{rb}")
-
-    def need_choice(self, key: str, choices) -> None:
-        if getattr(self, key) not in choices:
-            raise AlgoConfigError(f"algo.{key}={getattr(self, key)!r} is not valid; "
-                                  f"valid: {', '.join(map(str, choices))}")
+from algorithms.config import AlgoConfig, AlgoConfigError, config_class, typed_config
 
 
 def _no_progress(step: float) -> None:
@@ -125,11 +78,18 @@ class Context:
         return contextlib.nullcontext()
 
 
+class _LearnsFromDemos:
+    """`Algorithm.learns_from_demos`, read from the class's `Config`: its one home."""
+
+    def __get__(self, obj, owner) -> bool:
+        return owner.Config.learns_from_demos
+
+
 class Algorithm:
     name = "base"
     Config: type[AlgoConfig] = AlgoConfig
     unit = "steps"      # the unit of `total_steps` (iterations, rounds, epochs)
-    learns_from_demos = True  # False: an oracle teaches it (DAgger); the demo count is moot
+    learns_from_demos = _LearnsFromDemos()  # False: an oracle teaches it (DAgger)
     total_steps: int
 
     def __init__(self, cfg: AlgoConfig, ctx: Context):
@@ -183,6 +143,12 @@ REGISTRY: dict[str, type[Algorithm]] = {}
 
 
 def register(cls: type[Algorithm]) -> type[Algorithm]:
+    """Class decorator: `cls` is algorithm `cls.name`; its `Config` is the schema of that name
+    in `algorithms/config/<name>.py`."""
+    schema = config_class(cls.name)
+    if cls.Config is not schema:
+        raise TypeError(f"{cls.__name__}.Config is {cls.Config.__name__}, but the schema of "
+                        f"{cls.name!r} (algorithms/config/{cls.name}.py) is {schema.__name__}")
     REGISTRY[cls.name] = cls
     return cls
 
@@ -198,7 +164,7 @@ def algorithm_class(name: str) -> type[Algorithm]:
     return REGISTRY[name]
 
 
-NOT_ALGORITHMS = {"common", "bench", "gpu_check"}  # modules of the package that register none
+NOT_ALGORITHMS = {"common", "config", "bench", "collection_bench", "gpu_check"}  # modules of the package that register none
 
 
 def registered() -> list[str]:
@@ -212,44 +178,6 @@ def registered() -> list[str]:
         if mod.name not in NOT_ALGORITHMS:
             importlib.import_module(f"algorithms.{mod.name}")
     return sorted(REGISTRY)
-
-
-def typed_config(cfg) -> AlgoConfig:
-    """`cfg.algo` (a DictConfig or dict with `name`) -> the algorithm's validated dataclass."""
-    raw = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
-    cls = algorithm_class(raw.get("name", ""))
-    valid = [f.name for f in dataclasses.fields(cls.Config)]
-    unknown = sorted(set(raw) - set(valid))
-    if unknown:
-        near = difflib.get_close_matches(unknown[0], valid, n=1)
-        raise AlgoConfigError(f"algo.{unknown[0]} is not a setting of {cls.name}"
-                              f"{f' (did you mean algo.{near[0]}?)' if near else ''}; valid keys: "
-                              f"{', '.join(valid)}")
-    missing = [f.name for f in dataclasses.fields(cls.Config) if f.name not in raw]
-    if missing:
-        raise AlgoConfigError(
-            f"algo.{missing[0]} of {cls.name} has no value: hyperparameters are set in "
-            f"conf/train/algo/{cls.name}.yaml, training lengths in "
-            f"conf/train/budget/<budget>/{cls.name}.yaml (missing: {', '.join(missing)})")
-    try:
-        typed = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(cls.Config), raw))
-    except OmegaConfBaseException as err:
-        raise AlgoConfigError(f"bad value in algo: {err.msg if hasattr(err, 'msg') else err}") from err
-    typed.validate()
-    return typed
-
-
-def algo_config(name: str, budget: str = "paper", **overrides) -> AlgoConfig:
-    """`name`'s typed config as `train.py algo=<name> budget=<budget>` composes it (its
-    hyperparameters, then the budget's training length), with `overrides` on top."""
-    from bimanual.config import CONF_DIR
-
-    files = [CONF_DIR / "algo" / f"{name}.yaml", CONF_DIR / "budget" / budget / f"{name}.yaml"]
-    for f in files:
-        if not f.exists():
-            raise AlgoConfigError(f"no {f.relative_to(CONF_DIR.parent.parent)}: algo={name} or "
-                                  f"budget={budget} is not defined; algorithms: {', '.join(registered())}")
-    return typed_config(OmegaConf.merge(*map(OmegaConf.load, files), overrides))
 
 
 def build(cfg, ctx: Context) -> Algorithm:

@@ -3,40 +3,15 @@ normalisation, epochs of shuffled minibatches, and closed-loop execution of pred
 inside the acting policy module."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
-from algorithms.common.base import AlgoConfig, AlgoConfigError, Algorithm, setting
-from algorithms.common.chunking import ChunkExecutor, check_horizons, window_indices
+from algorithms.common.base import Algorithm
+from algorithms.common.chunking import ChunkExecutor, window_indices
 from algorithms.common.data import GatherWindows, buffer_state, load_buffer_state, window_buffer
 from algorithms.common.normalizers import MinMax
 from algorithms.common.policy import ActingPolicy, in_blocks
+from algorithms.config.chunked import ChunkedConfig
 from bimanual.seeding import Purpose, RolloutStreams
-
-
-@dataclass
-class ChunkedConfig(AlgoConfig):
-    epochs: int = setting("passes over the training windows", length=True)
-    max_batches_per_epoch: int | None = setting("cap on minibatches per epoch; null: full passes",
-                                                length=True)
-    batch_size: int = setting("windows per minibatch")
-    lr: float = setting("AdamW learning rate")
-    weight_decay: float = setting("AdamW weight decay")
-    obs_horizon: int = setting("observations the policy sees (the latest last)")
-    action_horizon: int = setting("actions of a predicted chunk executed before predicting again")
-    pred_horizon: int = setting("actions predicted per chunk")
-
-    def validate(self) -> None:
-        self.need_positive("epochs", "batch_size", "lr", "pred_horizon")
-        if self.max_batches_per_epoch is not None:
-            self.need_positive("max_batches_per_epoch")
-        if self.weight_decay < 0:
-            raise AlgoConfigError(f"algo.weight_decay={self.weight_decay} must be >= 0")
-        try:
-            check_horizons(self.obs_horizon, self.action_horizon, self.pred_horizon)
-        except ValueError as err:
-            raise AlgoConfigError(str(err)) from err
 
 
 class ChunkedImitator(Algorithm):

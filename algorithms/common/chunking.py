@@ -12,18 +12,6 @@ from __future__ import annotations
 import torch
 
 
-def check_horizons(obs_horizon: int, action_horizon: int, pred_horizon: int, prefix="algo") -> None:
-    if obs_horizon < 1:
-        raise ValueError(f"{prefix}.obs_horizon={obs_horizon} must be >= 1")
-    if action_horizon < 1:
-        raise ValueError(f"{prefix}.action_horizon={action_horizon} must be >= 1")
-    if obs_horizon - 1 + action_horizon > pred_horizon:
-        raise ValueError(
-            f"{prefix}.action_horizon={action_horizon} does not fit: the executed rows "
-            f"obs_horizon-1 .. obs_horizon-2+action_horizon must lie inside pred_horizon="
-            f"{pred_horizon} (need obs_horizon - 1 + action_horizon <= pred_horizon)")
-
-
 def window_indices(episode: torch.Tensor, obs_horizon: int, pred_horizon: int):
     """(N, H) observation and (N, P) action indices into the flat transitions, edge-padded
     within each episode. `episode` holds the episode id of every transition (contiguous)."""

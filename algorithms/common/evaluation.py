@@ -12,7 +12,7 @@ import time
 import numpy as np
 import torch
 
-from bimanual.stats import mean_se
+from bimanual.stats import json_number, mean_se
 
 
 def evaluation_steps(total: int, num_evals: int) -> list[int]:
@@ -96,3 +96,19 @@ def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = 
         res["samples"] = {"observation": torch.cat(obs_log).numpy(),
                           "action": torch.cat(act_log).numpy(), "rollout": torch.cat(ep_log).numpy()}
     return res
+
+
+EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
+             "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
+             "training", "validation", "device")
+ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
+
+
+def describe(evaluation: dict, per_rollout: bool = False) -> dict:
+    """The evaluation's record for results.json: JSON-valid, so `return_se` (NaN for a single
+    rollout: no spread can be estimated) is written as null."""
+    keys = EVAL_KEYS + (ROLLOUT_KEYS if per_rollout else ())
+    out = {k: evaluation[k] for k in keys if k in evaluation}  # a re-evaluation has no training
+    if "return_se" in out:
+        out["return_se"] = json_number(out["return_se"])
+    return out

@@ -9,36 +9,14 @@ the Gaussian (`deterministic_eval: false`, as the reference) or returns its mean
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
-from algorithms.common.base import AlgoConfig, AlgoConfigError, Algorithm, setting
-from algorithms.common.networks import ACTIVATIONS, GaussianMLP, add_elastic_net_grad_
-from algorithms.common.normalizers import MODES, Normalizer
+from algorithms.common.base import Algorithm
+from algorithms.common.networks import GaussianMLP, add_elastic_net_grad_
+from algorithms.common.normalizers import Normalizer
 from algorithms.common.policy import ActingPolicy, in_blocks
 from algorithms.common.validation import mean_action_nll
 from bimanual.seeding import Purpose, RolloutStreams
-
-
-@dataclass
-class GaussianImitatorConfig(AlgoConfig):
-    batch_size: int = setting("transitions per minibatch")
-    lr: float = setting("Adam learning rate")
-    hidden: list[int] = setting("widths of the MLP's hidden layers")
-    activation: str = setting("hidden-layer activation: tanh | relu | ...")
-    obsnorm: str = setting("observation normaliser: expertdata (fit on the expert data) | none")
-    l1: float = setting("L1 weight penalty (elastic net)")
-    l2: float = setting("L2 weight penalty (elastic net)")
-    deterministic_eval: bool = setting("act with the mean action (true) or sample it (false)")
-
-    def validate(self) -> None:
-        self.need_positive("batch_size", "lr", "hidden")
-        self.need_choice("activation", list(ACTIVATIONS))
-        self.need_choice("obsnorm", MODES)
-        for k in ("l1", "l2"):
-            if getattr(self, k) < 0:
-                raise AlgoConfigError(f"algo.{k}={getattr(self, k)} must be >= 0")
 
 
 class GaussianImitator(Algorithm):

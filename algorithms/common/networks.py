@@ -4,7 +4,10 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from algorithms.config import ACTIVATIONS as ACTIVATION_NAMES
+
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "gelu": nn.GELU, "mish": nn.Mish}
+assert tuple(ACTIVATIONS) == ACTIVATION_NAMES, "the config schemas offer exactly these activations"
 
 
 def activation(name: str) -> type[nn.Module]:

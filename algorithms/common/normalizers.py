@@ -7,7 +7,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-MODES = ("none", "expertdata")
+from algorithms.config.gaussian import OBSNORM_MODES
 
 
 class Normalizer(nn.Module):
@@ -15,8 +15,8 @@ class Normalizer(nn.Module):
 
     def __init__(self, dim: int, mode: str = "expertdata", eps: float = 1e-6):
         super().__init__()
-        if mode not in MODES:
-            raise ValueError(f"unknown obsnorm {mode!r}; valid: {', '.join(MODES)}")
+        if mode not in OBSNORM_MODES:
+            raise ValueError(f"unknown obsnorm {mode!r}; valid: {', '.join(OBSNORM_MODES)}")
         self.mode = mode
         self.eps = eps
         self.register_buffer("mean", torch.zeros(dim))

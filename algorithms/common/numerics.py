@@ -20,7 +20,26 @@ import platform
 
 import torch
 
-PRECISIONS = ("32", "tf32", "bf16")
+from algorithms.common.run_settings import DEVICES, PRECISIONS, ConfigError
+
+
+def resolve_device(name: str) -> torch.device:
+    """`auto` = CUDA when available, else CPU; an unavailable CUDA device is an error."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        dev = torch.device(name)
+    except RuntimeError as err:
+        raise ConfigError(f"device={name!r} is not a device; valid: {DEVICES}") from err
+    if dev.type not in ("cpu", "cuda"):
+        raise ConfigError(f"device={name!r}; valid: {DEVICES}")
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"device={name} but this machine has no CUDA device; use device=cpu "
+                              f"or device=auto")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ConfigError(f"device={name} but only {torch.cuda.device_count()} CUDA device(s)")
+    return dev
 
 
 def configure(device: torch.device, precision: str) -> dict:

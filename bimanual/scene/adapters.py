@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 import numpy as np
 from dm_control import composer, mjcf
 

@@ -1,6 +1,7 @@
 """The world: floor, lights, cameras and the physics options."""
 from __future__ import annotations
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 from dm_control import composer
 
 from bimanual.config import PhysicsConfig

@@ -5,6 +5,7 @@ is held by friction only. The frame's origin is the flange; +z is the approach a
 """
 from __future__ import annotations
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 from dm_control import composer, mjcf
 
 from bimanual.config import ContactConfig, GripperConfig

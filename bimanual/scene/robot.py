@@ -7,6 +7,7 @@ torque-driven: the operational-space controller moves it only through the arms' 
 """
 from __future__ import annotations
 
+from bimanual import native  # noqa: F401  (first: torch before MuJoCo's renderer)
 from dm_control import composer, mjcf
 
 from bimanual.config import ArmConfig, GripperConfig, TorsoConfig

@@ -1,0 +1,136 @@
+"""A run's settings: checked before anything heavy loads, and compared when a run resumes.
+
+Nothing here imports torch, TorchRL or MuJoCo, so a command with an impossible setting
+answers in a fraction of a second; what only the hardware can answer (is there a CUDA
+device?) is checked once the run starts (`algorithms.common.numerics.resolve_device`).
+"""
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from algorithms.config import AlgoConfig, typed_config
+
+
+class ConfigError(ValueError):
+    """A setting that cannot work; raised before any training."""
+
+
+PRECISIONS = ("32", "tf32", "bf16")
+DEVICES = "auto | cpu | cuda | cuda:N"
+EVAL_STARTS = ("train", "val")
+INTEGER_KEYS = ("demos", "seed", "threads", "eval.num_evals", "eval.rollouts", "eval.workers",
+                "eval.policy_block", "eval.val_rows", "eval.horizon", "eval.train_horizon")
+# keys that may change between a run and its resume (a GPU run may resume on a CPU)
+RESUMABLE_KEYS = ("threads", "logger", "progress", "device")
+# settings added after runs were already on disk, with the value that behaves as those runs
+# did: a saved config without them still matches when they have this value
+ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1, ("eval", "save_all_rollouts"): False}
+
+
+def check_device_name(name: str) -> None:
+    """The spelling of a device; whether this machine has it is asked when the run starts."""
+    if not re.fullmatch(r"auto|cpu|cuda(:\d+)?", name):
+        raise ConfigError(f"device={name!r} is not a device; valid: {DEVICES}")
+
+
+def check_eval_workers(rollouts: int, workers: int) -> None:
+    """Each evaluation process steps the same share of the rollouts."""
+    if workers < 1:
+        raise ConfigError(f"eval.workers={workers} must be >= 1")
+    if rollouts % workers:
+        raise ConfigError(f"eval.rollouts={rollouts} must be a multiple of eval.workers={workers} "
+                          f"(each process steps the same share)")
+
+
+def check_config(cfg: DictConfig) -> AlgoConfig:
+    """Impossible settings fail here, naming the key and the fix: the algorithm's own keys
+    through its typed config, the shared ones below. Returns the typed algorithm config."""
+    for key in INTEGER_KEYS:
+        value = OmegaConf.select(cfg, key)
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(f"{key}={value!r} must be an integer")
+    algo = typed_config(cfg.algo)
+    if cfg.demos < 1:
+        raise ConfigError(f"demos={cfg.demos} must be >= 1")
+    if cfg.seed < 0:
+        raise ConfigError(f"seed={cfg.seed} must be >= 0")
+    for key in ("num_evals", "rollouts", "horizon"):
+        if cfg.eval[key] < 1:
+            raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
+    check_eval_workers(int(cfg.eval.rollouts), int(cfg.eval.workers))
+    if int(cfg.eval.policy_block) < 1:
+        raise ConfigError(f"eval.policy_block={cfg.eval.policy_block} must be >= 1 (rollouts per "
+                          f"network call while acting; 10 by default)")
+    if cfg.eval.starts not in EVAL_STARTS:
+        raise ConfigError(f"eval.starts={cfg.eval.starts!r} is not a valid choice; valid: "
+                          f"{', '.join(EVAL_STARTS)} (train: the training demos' starts, as the "
+                          f"paper; val: held-out validation demos)")
+    if str(cfg.precision) not in PRECISIONS:
+        raise ConfigError(f"precision={cfg.precision!r}; valid: {', '.join(PRECISIONS)}")
+    if cfg.threads < 1:
+        raise ConfigError(f"threads={cfg.threads} must be >= 1")
+    check_device_name(str(cfg.device))
+    return algo
+
+
+def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
+    """A run directory is continued (or, finished, kept by a sweep) only by the config that
+    wrote it (threads/logger may differ)."""
+    saved_path = run_dir / "config.yaml"
+    if not saved_path.exists():
+        return
+    saved = OmegaConf.to_container(OmegaConf.load(saved_path))
+    now = OmegaConf.to_container(OmegaConf.create(OmegaConf.to_yaml(cfg, resolve=True)))
+    if "budget" not in saved:  # runs from before the budget was a setting: it is in their path
+        saved["budget"] = now.get("budget")
+    for (group, key), value in ADDED_SETTINGS.items():
+        if (isinstance(saved.get(group), dict) and key not in saved[group]
+                and now.get(group, {}).get(key) == value):
+            saved[group][key] = value
+    diff = sorted(k for k in set(saved) | set(now)
+                  if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k))
+    if diff:
+        raise ConfigError(f"{run_dir} holds a run made with other settings "
+                          f"(differs in: {', '.join(diff)}); resume it with its own settings, "
+                          f"pass run_tag=<label> for a new run, or delete the folder")
+
+
+CKPTS = {"best": "best.pt", "last": "checkpoint.pt"}
+
+
+def check_run_folder(run_dir: Path, ckpt: str) -> tuple[Path, Path]:
+    """(config.yaml, the checkpoint) of a run directory of train.py, or a ConfigError that
+    says what `run=` names instead (no folder, a folder of runs, a record without its policy)."""
+    if ckpt not in CKPTS:
+        raise ConfigError(f"ckpt={ckpt!r}; valid: {', '.join(CKPTS)}")
+    cfg_path, ckpt_path = run_dir / "config.yaml", run_dir / CKPTS[ckpt]
+    if not run_dir.is_dir():
+        raise ConfigError(f"run={run_dir}: no such directory; give a run directory of train.py "
+                          f"(e.g. outputs/runs/bc/zero_noise/paper/demos200_seed0)")
+    if not cfg_path.exists():
+        inside = sorted(p.parent for p in run_dir.rglob("config.yaml"))
+        if inside:
+            shown = ", ".join(str(p) for p in inside[:3]) + (", ..." if len(inside) > 3 else "")
+            raise ConfigError(f"run={run_dir} is a folder of runs ({len(inside)} inside), not a run: "
+                              f"pick one, e.g. {shown}")
+        raise ConfigError(f"{cfg_path} does not exist: run=<dir> must be a run directory of train.py")
+    if not ckpt_path.exists():
+        if (run_dir / "results.json").exists():
+            raise ConfigError(record_without_policy(run_dir, CKPTS[ckpt]))
+        raise ConfigError(f"{ckpt_path} does not exist: this run has no {ckpt!r} checkpoint yet "
+                          f"(best.pt is written at its first evaluation)")
+    return cfg_path, ckpt_path
+
+
+def record_without_policy(run_dir: Path, name: str) -> str:
+    """What a finished run's record without `name` is, and how to get its policy."""
+    res = json.loads((run_dir / "results.json").read_text())
+    overrides = " ".join(res.get("overrides") or [])
+    return (f"{run_dir} is the record of a finished run (results.json, config.yaml, "
+            f"best_rollouts.npz) without its policy ({name}): records keep best.pt only when "
+            f"it is under 5 MB and never checkpoint.pt. Get the policy by training it again "
+            f"with the same command, `python train.py {overrides}`.".replace("  ", " "))
