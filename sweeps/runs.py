@@ -124,11 +124,11 @@ def chunk_rows(rollout: np.ndarray, stride: int) -> np.ndarray:
 @functools.lru_cache(maxsize=None)
 def learns_from_demos(algorithm: str) -> bool:
     """False for an algorithm taught by an oracle (DAgger): its demo count is moot."""
-    from algorithms.common.base import AlgoConfigError, algorithm_class
+    from algorithms import config
 
     try:
-        return bool(algorithm_class(algorithm).learns_from_demos)
-    except AlgoConfigError:
+        return config.learns_from_demos(algorithm)
+    except config.AlgoConfigError:
         return True
 
 

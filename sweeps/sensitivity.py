@@ -34,7 +34,7 @@ from typing import Any
 
 from omegaconf import OmegaConf, open_dict
 
-from algorithms.common import base
+from algorithms.config import AlgoConfig, AlgoConfigError, typed_config
 from sweeps import covering
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,7 +110,7 @@ def parse_factors(raw: Any, source: Path | str) -> list[Factor]:
 
 
 # ---------------------------------------------------------------------------------- levels
-def levels(factors: list[Factor], centre: base.AlgoConfig, perturbation: float,
+def levels(factors: list[Factor], centre: AlgoConfig, perturbation: float,
            source: Path | str = "the design") -> dict[str, tuple]:
     """key -> (level 0 value, level 1 value), around the values of the typed config `centre`."""
     if not 0 < perturbation < 1:
@@ -187,14 +187,14 @@ def apply_row(cfg) -> dict | None:
         raise SensitivityError(f"sensitivity.row={row} is out of range: the {name} design "
                                f"({design_name}, k={len(factors)}) has {len(rows)} rows, "
                                f"sensitivity.row={span}")
-    centre = base.typed_config(cfg.algo)  # the unperturbed config must be valid as it is
+    centre = typed_config(cfg.algo)  # the unperturbed config must be valid as it is
     pairs = levels(factors, centre, perturbation, path)
     raw = OmegaConf.to_container(cfg.algo, resolve=True)
     for r, bits in enumerate(rows.tolist()):  # every row, so a bad design fails at any job
         values = {f.key: pairs[f.key][b] for f, b in zip(factors, bits)}
         try:
-            base.typed_config({**raw, **values})
-        except base.AlgoConfigError as err:
+            typed_config({**raw, **values})
+        except AlgoConfigError as err:
             raise SensitivityError(f"row {r} of the {name} design is impossible: {err}; change "
                                    f"the levels in {path}") from err
     bits = rows[row].tolist()
