@@ -138,7 +138,7 @@ def test_levels_by_hand():
 @pytest.mark.slow
 def test_levels_centre_on_the_composed_config():
     assert pairs("bc", "algo.lr=1e-3")["lr"] == (8.5e-4, 1.15e-3)
-    assert pairs("diffusion", "budget=cpu")["batch_size"] == (218, 294)  # cpu budget: 256
+    assert pairs("diffusion", "budget=cpu")["batch_size"] == (109, 147)  # cpu budget: 128
     assert pairs("act", "algo.dropout=0.0")["dropout"] == (0.0, 0.15)
     assert pairs("act", "algo.heads=8", "algo.hidden=256")["hidden"] == (189, 315)  # lcm(7, 9)
 
