@@ -2,7 +2,7 @@
 sweep grammar (plus layer count x width for list-valued widths), the storage (sqlite or any RDB
 URL, with heartbeats so a killed sweep's trials are failed and retried), and a study's identity
 (the fixed settings it was started with). The Hydra sweeper that runs studies is
-`hydra_plugins.bimanual_sweeper.optuna_sweeper`; `sweeps.hp_analysis` reads them back."""
+`sweeps.optuna_sweep`; `sweeps.hp_analysis` reads them back."""
 from __future__ import annotations
 
 import contextlib

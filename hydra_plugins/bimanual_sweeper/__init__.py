@@ -1,6 +1,6 @@
 """Registers `hydra/sweeper=bimanual_optuna` (Hydra finds plugins in the `hydra_plugins`
-namespace). The sweeper lives in `optuna_sweeper.py` beside this file; importing it is deferred to
-when a sweep starts, so a plain run never loads Optuna."""
+namespace). `optuna_sweeper.py` beside this file is the sweeper's light handle; the search
+(`sweeps.optuna_sweep`) is imported when a sweep starts, so a plain run never loads Optuna."""
 from dataclasses import dataclass, field
 from typing import Any, Dict, Optional
 
