@@ -12,7 +12,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 WHEELS ?= wheelhouse
 
-.PHONY: install lock test test-fast train bench video report dashboard clean wheelhouse install-offline gpu-check
+.PHONY: install lock test test-fast test-interop train bench video report dashboard clean wheelhouse install-offline gpu-check
 
 $(STAMP): pyproject.toml requirements.lock
 	@command -v $(HOST_PY) >/dev/null || { echo "needs $(HOST_PY) (Python 3.11 or 3.12)"; exit 1; }
@@ -49,12 +49,17 @@ endif
 install: $(STAMP)
 
 test: $(STAMP)
-	WANDB_MODE=disabled $(BIN)/python -m pytest -q --durations=25 tests
+	WANDB_MODE=disabled $(BIN)/python -m pytest -q --durations=25 -m "not interop" tests
 
 # the suite without the tests marked slow (subprocess runs, worker processes, learning checks,
 # downloads): about a minute and a half on two cores
 test-fast: $(STAMP)
-	WANDB_MODE=disabled $(BIN)/python -m pytest -q -m "not slow" tests
+	WANDB_MODE=disabled $(BIN)/python -m pytest -q -m "not slow and not interop" tests
+
+# the tests marked interop: LeRobot 0.7.1 itself loads our LeRobot export, in its own Python 3.12
+# venv (.venv-lerobot, built on first use by tests/interop/lerobot_venv.py: a few GB, network-bound)
+test-interop: $(STAMP)
+	WANDB_MODE=disabled $(BIN)/python -m pytest -q -m interop tests/interop
 
 # the main job on its embedded defaults: BC, zero noise, 200 demos, budget=paper, seed 0
 train: $(STAMP)

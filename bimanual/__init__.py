@@ -4,6 +4,9 @@
     env = make_env("zero_noise")          # or "low_noise", "high_noise"
     env = make_env("high_noise", scene="realistic")   # the harder, realistic grasp
     td = env.rollout(10)
+
+    import gymnasium                      # the same task as a Gymnasium env (bimanual.gym_env)
+    env = gymnasium.make("bimanual/QuadInsert-v0", noise="high_noise", render_mode="rgb_array")
 """
 from __future__ import annotations
 
@@ -18,6 +21,22 @@ from bimanual.config import (EnvConfig, env_levels, load_env_config, scene_varia
                              validate_env_config)
 
 __all__ = ["make_env", "EnvConfig", "env_levels", "scene_variants", "load_env_config"]
+
+GYM_ID = "bimanual/QuadInsert-v0"
+
+
+def _register_gymnasium() -> None:
+    """Register the Gymnasium id by its entry-point string: gymnasium's registry only (no
+    torch, MuJoCo or env module loads until `gymnasium.make`); nothing without gymnasium."""
+    try:
+        from gymnasium.envs.registration import register, registry
+    except ImportError:
+        return
+    if GYM_ID not in registry:
+        register(id=GYM_ID, entry_point="bimanual.gym_env:QuadInsertEnv")
+
+
+_register_gymnasium()
 
 
 def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = None,

@@ -164,12 +164,14 @@ class ExpertDataset:
 
     def identity(self) -> dict:
         """What a result records of the data it was trained on: the config fingerprint and one
-        sha256 over the files' checksums (equal only for byte-identical data)."""
+        sha256 over the files' checksums (equal only for byte-identical data); `imported`:
+        true for data read in from elsewhere (courses or a LeRobot dataset), absent otherwise."""
         files = json.dumps(self.meta.get("checksum", {}), sort_keys=True).encode()
         return {"fingerprint": self.meta.get("fingerprint"),
                 "checksum": hashlib.sha256(files).hexdigest(),
                 "scene": scene_of(self.meta),
-                "episodes": self.n_episodes}
+                "episodes": self.n_episodes,
+                **({"imported": True} if self.meta.get("imported") else {})}
 
     def episode_slices(self) -> list[slice]:
         ends = np.cumsum(self.meta["lengths"])

@@ -1,7 +1,8 @@
-"""Exporting an expert dataset to another project's file layout (today: robomimic's HDF5).
+"""Exporting an expert dataset to another project's file layout: robomimic's HDF5 file, or a
+LeRobot v3.0 dataset folder (`bimanual.lerobot`, which also reads such a folder back in).
 
-Other imitation-learning code bases read robomimic's layout, so this turns one dataset folder
-(`bimanual.dataset`) into one `.hdf5` file without touching the folder:
+Other imitation-learning code bases read robomimic's layout, so `format=robomimic` turns one
+dataset folder (`bimanual.dataset`) into one `.hdf5` file without touching the folder:
 
     data                       attrs: total (transitions), env_args (JSON string)
     data/demo_<i>              attrs: num_samples, seed (its original demo), source_episode
@@ -23,22 +24,33 @@ states live in `data/original/`, not per step), images, named observation parts 
 vector is one key). Also left out: `terminated`/`truncated` (only their union, `dones`), the
 per-step `step` index, and the dataset's checksums (checked before export, when verify=true).
 
-The file is written beside `out` under a temporary name and renamed into place when complete,
-so an `out` that exists is whole; an existing `out` is replaced only with overwrite=true.
+`format=lerobot` writes a folder that LeRobot's `LeRobotDataset` loads (observation.state and
+action named per component, next.reward, next.done, the task string, stats, a dataset card);
+its layout, the fps choice and the import back are in `bimanual.lerobot`. It needs pyarrow:
+`pip install -e .[lerobot]`.
+
+`n` exports the first n episodes (default: all). The output is written beside `out` under a
+temporary name and renamed into place when complete, so an `out` that exists is whole; an
+existing `out` is replaced only with overwrite=true.
 
     python -m bimanual.export env=zero_noise format=robomimic out=exports/zero_noise.hdf5
+    python -m bimanual.export env=high_noise format=lerobot n=50 out=exports/high_noise_lerobot
 """
 from __future__ import annotations
 
 import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bimanual.config import CONF_ROOT
-from bimanual.dataset import DatasetError, ExpertDataset, dataset_dir, load_dataset
-from bimanual.files import atomic_write
+from bimanual.files import atomic_dir, atomic_write
+from bimanual.lerobot import require_pyarrow, write_lerobot
+
+if TYPE_CHECKING:  # bimanual.dataset loads torch: only once the settings are checked
+    from bimanual.dataset import ExpertDataset
 
 __all__ = ["FORMATS", "ExportError", "write_robomimic", "export", "main"]
 
@@ -78,7 +90,7 @@ def _env_args(ds: ExpertDataset) -> str:
 
 
 def write_robomimic(ds: ExpertDataset, path: Path, valid_fraction: float = 0.1,
-                    split_seed: int = 0) -> None:
+                    split_seed: int = 0, **_) -> None:
     """Write `ds` to `path` (a new file) in robomimic's layout (see the module docstring)."""
     import h5py
 
@@ -110,44 +122,67 @@ def write_robomimic(ds: ExpertDataset, path: Path, valid_fraction: float = 0.1,
         f.create_dataset("mask/valid", data=as_bytes(sorted(valid)))
 
 
-FORMATS = {"robomimic": write_robomimic}
+# name -> writer(dataset, new path, **settings); robomimic writes one file, lerobot a folder
+FORMATS = {"robomimic": write_robomimic, "lerobot": write_lerobot}
+FOLDER_FORMATS = {"lerobot"}
 
 
 def export(env: str, out: str | os.PathLike, fmt: str = "robomimic", split: str = "train",
            root: str | os.PathLike = "data/datasets", overwrite: bool = False,
            valid_fraction: float = 0.1, split_seed: int = 0, verify: bool = True,
-           scene: str = "reference") -> Path:
-    """Export the dataset of (env, split) under `root` to `out`; returns the written path.
-    Checks are done before anything is read or written; `out` appears only when complete."""
+           scene: str = "reference", n: int | None = None,
+           originals: str | os.PathLike | None = "data/original") -> Path:
+    """Export the first `n` episodes (None: all) of the dataset of (env, split) under `root`
+    to `out`; returns the written path. Checks are done before anything is read or written;
+    `out` appears only when complete."""
     if fmt not in FORMATS:
-        raise ExportError(f"unknown format {fmt!r}; valid: {', '.join(sorted(FORMATS))}")
+        raise ExportError(f"unknown format {fmt!r}; valid: {', '.join(FORMATS)}")
+    if fmt == "lerobot":
+        require_pyarrow()
+    if n is not None and n < 1:
+        raise ExportError(f"n must be >= 1 (episodes to export) or null for all; got {n}")
     out = Path(out)
     if out.exists() and not overwrite:
         raise ExportError(f"{out} already exists; pass overwrite=true to replace it")
-    if out.is_dir():
+    if fmt in FOLDER_FORMATS:
+        if out.exists() and not out.is_dir():
+            raise ExportError(f"{out} is a file; format={fmt} writes a folder, e.g. "
+                              f"{out.with_suffix('')}")
+    elif out.is_dir():
         raise ExportError(f"{out} is a directory; give a file path, e.g. {out / f'{env}.hdf5'}")
+    from bimanual.dataset import DatasetError, dataset_dir, load_dataset
+
     folder = dataset_dir(root, env, split, scene)
     if not (folder / "meta.json").exists():
-        n = "n=200" if split == "train" else "n=200 n_val=50"
+        count = "n=200" if split == "train" else "n=200 n_val=50"
         raise DatasetError(f"no dataset at {folder}; generate it with "
-                           f"`python -m bimanual.demos env={env} scene={scene} {n}`")
-    ds = load_dataset(folder, verify=verify)
+                           f"`python -m bimanual.demos env={env} scene={scene} {count}`")
+    held = json.loads((folder / "meta.json").read_text()).get("n_episodes")
+    if n is not None and held is not None and n > held:
+        raise ExportError(f"n={n} but {folder} holds {held} episodes; use n<={held} or n=null")
+    ds = load_dataset(folder, n_episodes=n, verify=verify)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out) as tmp:
-        FORMATS[fmt](ds, tmp, valid_fraction=valid_fraction, split_seed=split_seed)
+    settings = dict(valid_fraction=valid_fraction, split_seed=split_seed, originals=originals)
+    if fmt in FOLDER_FORMATS:
+        with atomic_dir(out, replace=overwrite) as tmp:
+            FORMATS[fmt](ds, tmp, **settings)
+    else:
+        with atomic_write(out) as tmp:
+            FORMATS[fmt](ds, tmp, **settings)
     return out
 
 
 def main(argv=None) -> None:
-    """`python -m bimanual.export env=<level> format=robomimic out=<path> [overwrite=false]`."""
+    """`python -m bimanual.export env=<level> format=robomimic|lerobot out=<path> [n=...]`."""
     from bimanual import cli
 
     cfg = cli.compose_args(CONF_ROOT / "export", "python -m bimanual.export", __doc__, argv)
     try:
         path = export(str(cfg.env), str(cfg.out), str(cfg.format), str(cfg.split), cfg.root,
                       bool(cfg.overwrite), float(cfg.valid_fraction), int(cfg.split_seed),
-                      bool(cfg.verify), str(cfg.scene))
-    except (ExportError, DatasetError, OSError) as err:
+                      bool(cfg.verify), str(cfg.scene),
+                      None if cfg.n is None else int(cfg.n), cfg.originals)
+    except (ValueError, OSError) as err:  # ExportError, DatasetError, LeRobotError
         cli.fail(str(err))
     print(f"wrote {path}")
 
