@@ -49,7 +49,7 @@ endif
 install: $(STAMP)
 
 test: $(STAMP)
-	WANDB_MODE=disabled $(BIN)/python -m pytest -q --durations=25 -m "not interop" tests
+	WANDB_MODE=disabled $(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=25 -m "not interop" tests
 
 # the suite without the tests marked slow (subprocess runs, worker processes, learning checks,
 # downloads): about a minute and a half on two cores

@@ -25,6 +25,20 @@ def demos(cfg):
     return generate_demos(cfg, [0, 1], progress=False)
 
 
+@pytest.fixture(scope="session")
+def smoke_data(tmp_path_factory, cfg):
+    """The smoke experiment's data, generated once per session as `train.py experiment=smoke`
+    generates it (2 + 2 zero-noise expert episodes, `ds/`, and their original demos,
+    `orig/`). Tests never write into it: each module trains on its own copy
+    (`helpers.copy_smoke_data`)."""
+    from bimanual.demos import ensure_dataset
+
+    root = tmp_path_factory.mktemp("smoke-data-shared")
+    for split in ("train", "val"):
+        ensure_dataset(cfg, split, 2, root / "ds", root / "orig", seed=0, workers=1, progress=False)
+    return root
+
+
 @pytest.fixture()
 def rng():
     return np.random.default_rng(0)

@@ -3,6 +3,7 @@ view of an algorithm's acting TensorDict module."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +29,14 @@ def train(args, data, timeout=300, wait=True):
         return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)
     return subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def copy_smoke_data(shared: Path, dest: Path) -> Path:
+    """A private copy of the session's smoke data (the `smoke_data` fixture) at `dest`, laid
+    out as `train()` reads it: cheaper than generating it again, and nothing a test does to
+    its copy reaches another test."""
+    shutil.copytree(shared, dest, dirs_exist_ok=True)
+    return dest
 
 
 def context(dataset, log=None, seed=0, **kw) -> Context:

@@ -10,16 +10,17 @@ import time
 
 import pytest
 
-from helpers import ROOT, train
+from helpers import ROOT, copy_smoke_data, train
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 FAST = ["algo.iterations=100", "eval.num_evals=1", "eval.rollouts=1", "eval.horizon=60"]
 
 
 @pytest.fixture(scope="module")
-def logged(tmp_path_factory):
+def logged(smoke_data, tmp_path_factory):
     """Two tiny runs logged to TensorBoard and one tiny study."""
     tmp = tmp_path_factory.mktemp("dash")
+    copy_smoke_data(smoke_data, tmp / "data")
     r = train(["-m", "algo=bc", "seed=0,1", "logger.backends=[csv,tensorboard]", *FAST,
                f"hydra.sweep.dir={tmp}/runs"], tmp / "data")
     assert r.returncode == 0, r.stdout + r.stderr

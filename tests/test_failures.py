@@ -31,13 +31,14 @@ def test_phases_offsets_and_what_lies_outside_the_demos():
 
 
 @pytest.mark.slow
-def test_any_evaluation_of_a_run_that_kept_them_all(tmp_path, capsys):
+def test_any_evaluation_of_a_run_that_kept_them_all(smoke_data, tmp_path, capsys):
     """eval.save_all_rollouts=true keeps every evaluation's rollouts; sweeps.failures --eval k
     reads one (a swing between evaluations can be looked into after the run)."""
-    from helpers import train
+    from helpers import copy_smoke_data, train
 
     run = tmp_path / "run"
-    got = train([f"hydra.run.dir={run}", "eval.save_all_rollouts=true"], tmp_path)
+    got = train([f"hydra.run.dir={run}", "eval.save_all_rollouts=true"],
+                copy_smoke_data(smoke_data, tmp_path / "data"))
     assert got.returncode == 0, got.stderr
     assert sorted(p.name for p in (run / "rollouts").iterdir()) == ["eval0.npz", "eval1.npz"]
     with np.load(run / "rollouts" / "eval1.npz") as z, np.load(run / "best_rollouts.npz") as b:

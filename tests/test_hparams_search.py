@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
 
-from helpers import ROOT, train
+from helpers import ROOT, copy_smoke_data, train
 from sweeps import hp_analysis
 from sweeps.study import SearchSpaceError, parse_space, trial_overrides
 
@@ -22,8 +22,8 @@ FAST = ["algo.iterations=100", "eval.num_evals=1", "eval.rollouts=1", "eval.hori
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return tmp_path_factory.mktemp("search-data")
+def data(smoke_data, tmp_path_factory):
+    return copy_smoke_data(smoke_data, tmp_path_factory.mktemp("search-data"))
 
 
 def search(tmp, data, *args, trials=2, name="s", wait=True, beat=60):

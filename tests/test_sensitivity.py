@@ -11,6 +11,7 @@ import pytest
 import yaml
 from hydra import compose, initialize_config_dir
 
+from helpers import copy_smoke_data
 from sweeps import covering, sensitivity
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -237,8 +238,8 @@ def test_a_small_design_is_the_full_factorial(spec_dir):
 
 # ---------------------------------------------------------------------- through train.py
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return tmp_path_factory.mktemp("sensitivity-data")
+def data(smoke_data, tmp_path_factory):
+    return copy_smoke_data(smoke_data, tmp_path_factory.mktemp("sensitivity-data"))
 
 
 def train(args, data):

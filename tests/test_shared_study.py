@@ -25,7 +25,7 @@ from pathlib import Path
 import optuna
 import pytest
 
-from helpers import train
+from helpers import copy_smoke_data, train
 from sweeps.study import SearchSpaceError, StudyLock, open_storage, quiet_heartbeats, storage_url
 
 STUDY = "bc_zero_noise"  # hparams_search=bc on the default env
@@ -124,8 +124,8 @@ def pg():
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return tmp_path_factory.mktemp("shared-data")
+def data(smoke_data, tmp_path_factory):
+    return copy_smoke_data(smoke_data, tmp_path_factory.mktemp("shared-data"))
 
 
 class Worker:

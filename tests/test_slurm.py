@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT, train
+from helpers import ROOT, copy_smoke_data, train
 
 FAST = ["algo.iterations=100", "eval.num_evals=1", "eval.rollouts=1", "eval.horizon=60"]
 LOCAL = ["hydra/launcher=slurm",
@@ -22,8 +22,8 @@ LOCAL = ["hydra/launcher=slurm",
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return tmp_path_factory.mktemp("slurm-data")
+def data(smoke_data, tmp_path_factory):
+    return copy_smoke_data(smoke_data, tmp_path_factory.mktemp("slurm-data"))
 
 
 @contextlib.contextmanager

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from bimanual import provenance
-from helpers import ROOT, train
+from helpers import ROOT, copy_smoke_data, train
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return tmp_path_factory.mktemp("smoke-data")
+def data(smoke_data, tmp_path_factory):
+    return copy_smoke_data(smoke_data, tmp_path_factory.mktemp("smoke-data"))
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import sys
 import imageio.v2 as imageio
 import pytest
 
-from helpers import ROOT, train
+from helpers import ROOT, copy_smoke_data, train
 
 pytestmark = pytest.mark.slow  # every test here trains a run or renders one (minutes)
 
@@ -19,9 +19,9 @@ def video(args, timeout=120):
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
+def run(smoke_data, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("video")
-    r = train(["algo=bc", f"hydra.run.dir={tmp}/run"], tmp / "data")
+    r = train(["algo=bc", f"hydra.run.dir={tmp}/run"], copy_smoke_data(smoke_data, tmp / "data"))
     assert r.returncode == 0, r.stdout + r.stderr
     return tmp / "run"
 
@@ -63,9 +63,9 @@ def test_a_missing_checkpoint_is_named_and_nothing_is_written(run, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_eval_video_records_the_best_rollout_when_a_run_ends(tmp_path):
+def test_eval_video_records_the_best_rollout_when_a_run_ends(smoke_data, tmp_path):
     r = train(["algo=bc", "eval.video=true", "eval.horizon=40", f"hydra.run.dir={tmp_path}/run"],
-              tmp_path / "data")
+              copy_smoke_data(smoke_data, tmp_path / "data"))
     assert r.returncode == 0, r.stdout + r.stderr
     files = sorted(p.name for p in (tmp_path / "run" / "videos").iterdir())
     assert len(files) == 2 and files[0].startswith("rollout0_return") and files[0].endswith(".mp4")
