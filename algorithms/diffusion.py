@@ -5,7 +5,9 @@ A 1-D temporal U-Net denoises an action chunk (P x 18), conditioned through FiLM
 (`squaredcos_cap_v2` betas), epsilon prediction, MSE on the noise; AdamW with a cosine
 schedule and linear warm-up; an EMA of the weights is kept *apart* from the training weights
 and is what evaluation uses (the reference copied it over the training net instead).
-Inference: DDPM with all 100 steps (default) or DDIM with `inference_steps` steps.
+Inference: DDPM with all 100 steps (default) or DDIM with `inference_steps` steps, either
+deterministic (`ddim_eta` 0) or drawing the DDPM posterior's noise on its strided steps (1): a
+net trained briefly is several times less accurate deterministic than stochastic.
 """
 from __future__ import annotations
 
@@ -287,7 +289,7 @@ class Diffusion(ChunkedImitator):
         cond = obs_w.flatten(1)
         b = cond.shape[0]
         schedule = self._schedule(kind, steps)
-        timesteps = self._timesteps[(kind or self.cfg.inference, steps or self._steps())]
+        timesteps = self._timesteps[self._schedule_key(kind, steps)]
         z = self.acting_noise(b) if noise is None else noise
         x, drawn = z[:, 0], 1
         chunk = max(1, self.film_rows // b)
@@ -311,21 +313,26 @@ class Diffusion(ChunkedImitator):
         x = self.streams.normal(self.cfg.pred_horizon, self.ctx.act_dim)
         steps = self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
         self.infer_sched.set_timesteps(steps)
+        eta = {"eta": float(self.cfg.ddim_eta)} if self.cfg.inference == "ddim" else {}
         for t in self.infer_sched.timesteps:
             eps = self.ema_model(x, t.to(self.device).expand(cond.shape[0]), cond)
-            x = self.infer_sched.step(eps, t, x, generator=self.streams.gens).prev_sample
+            x = self.infer_sched.step(eps, t, x, generator=self.streams.gens, **eta).prev_sample
         return x
 
     def _steps(self) -> int:
         return self.cfg.diffusion_steps if self.cfg.inference == "ddpm" else self.cfg.inference_steps
 
+    def _schedule_key(self, kind: str | None, steps: int | None) -> tuple:
+        kind = kind or self.cfg.inference
+        return kind, steps or self._steps(), float(self.cfg.ddim_eta) if kind == "ddim" else 0.0
+
     def _schedule(self, kind: str | None = None, steps: int | None = None) -> list[tuple]:
         """Per inference step: (t, sqrt(1 - abar_t), sqrt(abar_t), x0 coefficient, sample
-        coefficient, noise std or None), as diffusers' DDPM / DDIM (eta = 0) step computes
+        coefficient, noise std or None), as diffusers' DDPM / DDIM (`ddim_eta`) step computes
         them (same float32 scalar arithmetic), once per setting instead of every step; also
         the setting's timestep tensor on the device (`_timesteps`). Default: the run's."""
-        kind, steps = kind or self.cfg.inference, steps or self._steps()
-        key = (kind, steps)
+        key = self._schedule_key(kind, steps)
+        kind, steps = key[0], key[1]
         cache = self.__dict__.setdefault("_schedule_cache", {})
         if key in cache:
             return cache[key]
@@ -350,8 +357,11 @@ class Diffusion(ChunkedImitator):
                 prev = t - sch.config.num_train_timesteps // sch.num_inference_steps
                 ab_prev = sch.alphas_cumprod[prev] if prev >= 0 else sch.final_alpha_cumprod
                 beta_t = 1 - ab_t
-                out.append((t, beta_t ** 0.5, ab_t ** 0.5, ab_prev ** 0.5, (1 - ab_prev) ** 0.5,
-                            None, "ddim"))
+                eta = float(self.cfg.ddim_eta)
+                # diffusers draws a step's noise whenever eta > 0 (std 0 on the last step)
+                std = eta * sch._get_variance(t, prev) ** 0.5 if eta > 0 else None
+                c_eps = (1 - ab_prev - (std ** 2 if std is not None else 0)) ** 0.5
+                out.append((t, beta_t ** 0.5, ab_t ** 0.5, ab_prev ** 0.5, c_eps, std, "ddim"))
         cache[key] = out
         self.__dict__.setdefault("_timesteps", {})[key] = torch.tensor(
             [step[0] for step in out], device=self.device)
@@ -360,12 +370,14 @@ class Diffusion(ChunkedImitator):
     def _step(self, step: tuple, eps: torch.Tensor, x: torch.Tensor,
               noise: torch.Tensor | None) -> torch.Tensor:
         """One scheduler step (epsilon prediction, x0 clipped to [-1, 1]) with `_schedule`'s
-        constants; `noise` is the step's standard-normal draw (DDPM steps with t > 0)."""
+        constants; `noise` is the step's standard-normal draw (DDPM steps with t > 0, every
+        DDIM step when `ddim_eta` > 0)."""
         t, s_beta, s_alpha, c_x0, c_x, std, kind = step
         x0 = ((x - s_beta * eps) / s_alpha).clamp(-1.0, 1.0)
-        if kind == "ddim":  # prev = sqrt(abar_prev) x0 + sqrt(1 - abar_prev) eps
-            return c_x0 * x0 + c_x * eps
-        prev = c_x0 * x0 + c_x * x
+        if kind == "ddim":  # prev = sqrt(abar_prev) x0 + sqrt(1 - abar_prev - std^2) eps + std z
+            prev = c_x0 * x0 + c_x * eps
+        else:
+            prev = c_x0 * x0 + c_x * x
         if std is not None:
             prev = prev + std * noise.to(eps.dtype)
         return prev

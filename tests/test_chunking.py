@@ -18,7 +18,7 @@ ACT_CFG = dict(epochs=2, batch_size=16, max_batches_per_epoch=2, lr=1e-4, weight
 DIFF_CFG = dict(epochs=2, batch_size=16, max_batches_per_epoch=2, lr=1e-4, weight_decay=1e-6,
                 warmup_steps=2, obs_horizon=4, action_horizon=4, pred_horizon=8,
                 down_dims=[16, 32], kernel=5, groups=8, step_dim=16, diffusion_steps=10,
-                beta_schedule="squaredcos_cap_v2", inference="ddim", inference_steps=3,
+                beta_schedule="squaredcos_cap_v2", inference="ddim", inference_steps=3, ddim_eta=0.0,
                 ema_decay=0.9999)
 
 

@@ -53,7 +53,7 @@ ACT_CFG = dict(epochs=60, batch_size=32, max_batches_per_epoch=None, lr=1e-3, we
 DIFF_CFG = dict(epochs=2, batch_size=32, max_batches_per_epoch=None, lr=1e-4, weight_decay=1e-6,
                 warmup_steps=2, obs_horizon=4, action_horizon=4, pred_horizon=8,
                 down_dims=[16, 32], kernel=5, groups=8, step_dim=16, diffusion_steps=10,
-                beta_schedule="squaredcos_cap_v2", inference="ddim", inference_steps=3,
+                beta_schedule="squaredcos_cap_v2", inference="ddim", inference_steps=3, ddim_eta=0.0,
                 ema_decay=0.9)
 
 

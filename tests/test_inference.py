@@ -46,11 +46,12 @@ def test_unet_channels_last_matches_forward(batch):
         assert torch.allclose(out, ref, atol=1e-5, rtol=0), (out - ref).abs().max()
 
 
-@pytest.mark.parametrize("inference,steps", [("ddpm", 10), ("ddim", 5)])
+@pytest.mark.parametrize("inference,steps,eta", [("ddpm", 10, 0.0), ("ddim", 5, 0.0), ("ddim", 5, 1.0),
+                                                ("ddim", 3, 0.5)])
 @pytest.mark.parametrize("batch", [1, 3])
-def test_diffusion_predict_matches_reference(inference, steps, batch):
+def test_diffusion_predict_matches_reference(inference, steps, eta, batch):
     algo = _algo("diffusion", down_dims=[8, 16, 32], groups=4, step_dim=8, diffusion_steps=10,
-                 inference=inference, inference_steps=steps)
+                 inference=inference, inference_steps=steps, ddim_eta=eta)
     _perturb(algo.ema_model)
     algo.film_rows = 4  # several FiLM products per call
     obs = algo.obs_norm(torch.randn(batch, 4, 6))

@@ -21,6 +21,8 @@ class DiffusionConfig(ChunkedConfig):
     beta_schedule: str = setting("noise schedule (diffusers' names)")
     inference: str = setting("ddpm (all diffusion_steps) | ddim (inference_steps)")
     inference_steps: int = setting("DDIM steps at acting time")
+    ddim_eta: float = setting("DDIM's step noise: 0 deterministic, 1 the DDPM posterior's on the "
+                              "strided steps")
     ema_decay: float = setting("decay of the weights' exponential moving average")
 
     def validate(self) -> None:
@@ -41,5 +43,6 @@ class DiffusionConfig(ChunkedConfig):
             raise AlgoConfigError(f"algo.inference_steps={self.inference_steps} must be in "
                                   f"[1, algo.diffusion_steps={self.diffusion_steps}]")
         self.need_range("ema_decay", 0.0, 1.0)
+        self.need_range("ddim_eta", 0.0, 1.0)
         if self.warmup_steps < 0:
             raise AlgoConfigError(f"algo.warmup_steps={self.warmup_steps} must be >= 0")

@@ -16,4 +16,5 @@ diffusion_steps: 100
 beta_schedule: squaredcos_cap_v2
 inference: ddpm        # ddpm (all diffusion_steps) | ddim (inference_steps)
 inference_steps: 10
+ddim_eta: 0.0          # DDIM's step noise: 0 deterministic, 1 stochastic (DDPM's posterior on its steps)
 ema_decay: 0.9999
