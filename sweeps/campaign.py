@@ -269,9 +269,34 @@ def keep_record(c: Campaign, j: Job) -> bool:
     return copy_record(j.run_dir, c.records / _relative(c, j))
 
 
+def next_start(todo: list[Job], running: list[tuple[Job, float]], slots: int,
+               now: float) -> int | None:
+    """Index in `todo` of the run to start now, or None. The first run in plan order when its
+    cores are free; else a later one that fits the free cores and is expected to end before
+    enough cores free up for the first (`running`: each run with its expected end), so a core
+    is not left idle while a two-core run waits and the waiting run is not delayed."""
+    if not todo:
+        return None
+    need = lambda j: min(j.cores, slots)  # noqa: E731
+    free = slots - sum(need(j) for j, _ in running)
+    if need(todo[0]) <= free:
+        return 0
+    shadow, freed = float("inf"), free  # when the first run's cores will be free
+    for j, end in sorted(running, key=lambda r: r[1]):
+        freed += need(j)
+        if freed >= need(todo[0]):
+            shadow = end
+            break
+    for i, j in enumerate(todo[1:], 1):
+        if need(j) <= free and now + j.left_s <= shadow:
+            return i
+    return None
+
+
 def run(c: Campaign, slots: int, say=print) -> int:
-    """Start or resume every unfinished run, `slots` cores at a time, in plan order; returns
-    the number of runs that failed in this call (they are not retried until the next one)."""
+    """Start or resume every unfinished run, `slots` cores at a time, in plan order (a later
+    run fills cores a waiting multi-core run cannot use yet: `next_start`); returns the
+    number of runs that failed in this call (they are not retried until the next one)."""
     jobs = plan(c)
     for j in jobs:
         if j.state == "done" and (j.run_dir / "results.json").exists():
@@ -281,18 +306,19 @@ def run(c: Campaign, slots: int, say=print) -> int:
     logs = c.runs_root.parent / "campaigns" / c.name
     logs.mkdir(parents=True, exist_ok=True)
     running: list[tuple[Job, subprocess.Popen, object]] = []
+    ends: dict[str, float] = {}  # each running run's expected end (monotonic seconds)
     failed, last_save = 0, time.monotonic()
     while todo or running:
-        busy = sum(j.cores for j, _, _ in running)
-        while todo and busy + min(todo[0].cores, slots) <= slots:
-            j = todo.pop(0)
+        while (i := next_start(todo, [(j, ends[j.key]) for j, _, _ in running], slots,
+                               time.monotonic())) is not None:
+            j = todo.pop(i)
+            ends[j.key] = time.monotonic() + j.left_s
             if carry_in(c, j):
                 say(f"{j.key}: resuming from the carried checkpoint")
             log = open(logs / f"{j.key.replace('/', '_')}.log", "a")
             cmd = [sys.executable, str(ROOT / "train.py"), *j.overrides, "progress=false",
                    f"hydra.run.dir={j.run_dir}"]
             running.append((j, subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log))
-            busy += j.cores
             say(f"{time.strftime('%H:%M:%S')} start {j.key} ({j.state}, {j.evals_done}/{j.evals_total})")
         time.sleep(5)
         for item in list(running):

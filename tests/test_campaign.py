@@ -128,3 +128,21 @@ def test_the_runner_finishes_a_campaign_and_a_relaunch_keeps_it(smoke_campaign):
     again = []
     assert campaign.run(c, 2, say=again.append) == 0
     assert not any(" start " in ln for ln in again)  # nothing left to do
+
+
+def test_a_later_run_fills_a_core_that_a_waiting_two_core_run_cannot_use():
+    def job(algo, seed, cores, left_h):
+        return campaign.Job(algo, "zero_noise", seed, [], cores=cores, left_s=left_h * 3600)
+
+    act, gail = job("act", 0, 1, 1.0), job("gail", 0, 2, 0.6)
+    bc, ibc = job("bc", 0, 1, 0.2), job("ibc", 0, 1, 2.5)
+    running = [(act, 3600.0)]  # ACT holds one of the two cores for another hour
+    # GAIL (first in order) needs both: BC, expected to end before ACT, fills the free core
+    assert campaign.next_start([gail, ibc, bc], running, 2, now=0.0) == 2
+    # IBC would still be running when ACT ends, and would hold GAIL back: nothing starts
+    assert campaign.next_start([gail, ibc], running, 2, now=0.0) is None
+    # in order as soon as the first run's cores are free; nothing when no core is
+    assert campaign.next_start([gail, bc], [], 2, now=0.0) == 0
+    assert campaign.next_start([bc], [(act, 3600.0), (ibc, 9000.0)], 2, now=0.0) is None
+    # a run asking more cores than the campaign has waits for all of them, not forever
+    assert campaign.next_start([gail, bc], [], 1, now=0.0) == 0
