@@ -34,7 +34,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from algorithms.common.run_settings import ConfigError, check_config, check_resumable
+from algorithms.common.run_settings import (ConfigError, RunBusy, check_config, check_resumable,
+                                            run_folder_lock)
 from algorithms.config import learns_from_demos
 from bimanual import cli
 from bimanual.config import CONF_DIR, validate_env_config
@@ -65,6 +66,11 @@ log = logging.getLogger("train")
 
 # ----------------------------------------------------------------------------------- run
 def run(cfg: DictConfig) -> float:
+    with run_folder_lock(Path(HydraConfig.get().runtime.output_dir)):
+        return train_and_evaluate(cfg)
+
+
+def train_and_evaluate(cfg: DictConfig) -> float:
     # the heavy libraries, now that the settings are known to work
     import functools
     import time
@@ -278,14 +284,16 @@ def main(cfg: DictConfig) -> float:
     except ValueError as err:  # ConfigError, DatasetError, bad env config: a clear message
         hc = HydraConfig.get()
         if hc.mode != RunMode.MULTIRUN:
-            remove_if_empty(Path(hc.runtime.output_dir))
+            if not isinstance(err, RunBusy):  # the folder is another process's
+                remove_if_empty(Path(hc.runtime.output_dir))
             cli.fail(str(err))
         # a multirun goes on with the other jobs; this one is recorded where its results
         # would have been, and Hydra reports it (with the overrides) when the sweep ends
         overrides = list(hc.overrides.task)
         run_dir = Path(hc.runtime.output_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
-        if not (run_dir / "results.json").exists():  # a finished run's folder stays as it is
+        # a finished run's folder, or one another process works in, stays as it is
+        if not (run_dir / "results.json").exists() and not isinstance(err, RunBusy):
             (run_dir / "failed.json").write_text(json.dumps(
                 {"overrides": overrides, "error": str(err), "job": hc.job.num}, indent=1))
         log.error("job %s [%s] failed: %s", hc.job.num, " ".join(overrides), err)

@@ -103,3 +103,20 @@ def test_a_generation_killed_midway_leaves_no_dataset(tmp_path):
     assert not (folder / "meta.json").exists()
     with pytest.raises(DatasetError, match="no dataset"):
         load_dataset(folder)
+
+
+def test_a_second_train_py_on_a_busy_run_folder_stops_and_touches_nothing(tmp_path):
+    from algorithms.common.run_settings import run_folder_lock
+
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "train.log").write_text("the first process's log\n")  # as Hydra leaves it
+    with run_folder_lock(run_dir):
+        r = subprocess.run([sys.executable, "train.py", "experiment=smoke", f"hydra.run.dir={run_dir}"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "is in use by another train.py" in r.stderr and "hydra.run.dir" in r.stderr
+    assert (run_dir / "train.log").read_text().startswith("the first process's log")
+    assert sorted(p.name for p in run_dir.iterdir()) == ["train.log"]  # nothing written or removed
+    with run_folder_lock(run_dir):  # released: the next holder gets it at once
+        pass

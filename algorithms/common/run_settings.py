@@ -99,6 +99,40 @@ def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
                           f"pass run_tag=<label> for a new run, or delete the folder")
 
 
+class RunBusy(ConfigError):
+    """Another train.py holds the run folder."""
+
+
+class run_folder_lock:
+    """Held while a train.py works in `run_dir`: a second process started on the same folder
+    (a campaign relaunched while its runs still go on, the same command in two shells) stops
+    at once with a clear message instead of both writing one checkpoint. An OS advisory lock
+    (`filelock`) beside the folder: a holder that dies releases it."""
+
+    def __init__(self, run_dir: Path):
+        from filelock import FileLock
+
+        self.run_dir = Path(run_dir)
+        self.path = self.run_dir.parent / f".{self.run_dir.name}.train.lock"
+        self.run_dir.parent.mkdir(parents=True, exist_ok=True)
+        self.lock = FileLock(str(self.path), timeout=0)
+
+    def __enter__(self):
+        from filelock import Timeout
+
+        try:
+            self.lock.acquire()
+        except Timeout as err:
+            raise RunBusy(f"{self.run_dir} is in use by another train.py (it holds {self.path}): "
+                          f"wait for it to end, or give this run another folder "
+                          f"(run_tag=<label> or hydra.run.dir=<dir>)") from err
+        return self
+
+    def __exit__(self, *exc):
+        self.lock.release()
+        return False
+
+
 CKPTS = {"best": "best.pt", "last": "checkpoint.pt"}
 
 
