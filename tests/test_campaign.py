@@ -108,9 +108,9 @@ def test_the_cpu_evidence_campaign_plans():
     keys = [j.key for j in c.jobs()]
     assert len(keys) == len(set(keys)) == 32
     assert "ibc/high_noise/seed0" in keys and "ibc/high_noise/seed1" not in keys
-    assert set(keys[:10]) == {f"{a}/{e}/seed0" for a in ("bc", "dagger", "act", "gail", "ibc")
-                              for e in ("zero_noise", "high_noise")}  # every cell at seed 0 first
-    assert all(k.startswith("diffusion/") for k in keys[-6:])  # last while its budget is chosen
+    assert keys[:2] == ["act/zero_noise/seed0", "diffusion/zero_noise/seed0"]  # budgets measured first
+    assert set(keys[:12]) == {f"{a}/{e}/seed0" for a in ("bc", "dagger", "act", "diffusion", "gail", "ibc")
+                              for e in ("zero_noise", "high_noise")}
 
 
 @pytest.mark.slow

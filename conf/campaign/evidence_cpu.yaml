@@ -7,14 +7,14 @@ experiment: evidence_cpu
 records: results/cpu               # finished runs' records (sweeps.records), committed
 checkpoints: results/checkpoints/evidence_cpu   # unfinished runs' checkpoints, committed
 runs_root: outputs/runs
-# in priority order: every cell at seed 0, then seeds 1-2, so a campaign cut short still
-# covers them all; Diffusion last while its CPU budget is being chosen (measured on seed 0)
+# in priority order: a budget's first run (seed 0, zero noise) before the rest, then every
+# cell at seed 0, then seeds 1-2, so a campaign cut short still covers them all
 groups:
-  - {algo: [bc, dagger, act, gail, ibc], env: [zero_noise, high_noise], seed: [0]}
-  - {algo: [bc, dagger, act, gail, ibc], env: [zero_noise], seed: [1, 2]}
-  - {algo: [bc, dagger, act], env: [high_noise], seed: [1, 2]}
+  - {algo: [act, diffusion], env: [zero_noise], seed: [0]}
+  - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise, high_noise], seed: [0]}
+  - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise], seed: [1, 2]}
+  - {algo: [bc, dagger, act, diffusion], env: [high_noise], seed: [1, 2]}
   # IBC and GAIL at high noise take seed 0 only (the time is not there; the table says so)
-  - {algo: [diffusion], env: [zero_noise, high_noise], seed: [0, 1, 2]}
 cores: {gail: 2}                   # GAIL's two collector processes
 # wall hours per run on one core, used until a run of the algorithm has been measured
 estimate_h: {bc: 0.15, dagger: 0.6, act: 1.0, diffusion: 1.0, gail: 0.65, ibc: 2.5}
