@@ -8,7 +8,9 @@ A campaign is a file `conf/campaign/<name>.yaml`: the experiment every run gets,
 runs (each a product of algorithms, noise levels and seeds, in priority order), the cores a
 run keeps busy and a prior estimate of each algorithm's wall time. Every run is an ordinary
 `train.py` run directory, so relaunching continues the campaign: a finished run is kept, an
-unfinished one resumes from its `checkpoint.pt` (train.py does both), the rest start.
+unfinished one resumes from its `checkpoint.pt` (train.py does both), the rest start. A run
+another process works in (train.py holds its folder: a runner still going, a shell) is shown
+`running` and left to it; once it is let go, its record is kept or, unfinished, it resumes here.
 
 Sessions end and machines change, so two things are copied out of `outputs/` as they happen:
 each finished run's record (`sweeps.records`: results, config, best rollouts and the policy
@@ -34,6 +36,8 @@ from pathlib import Path
 
 import yaml
 
+from algorithms.common.run_settings import run_folder_busy
+
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGNS = ROOT / "conf" / "campaign"
 
@@ -56,6 +60,7 @@ class Job:
     left_s: float = 0.0  # estimated wall time still needed
     cores: int = 1
     detail: str = ""
+    busy: bool = False  # a train.py (another campaign runner, a shell) works in it now
 
     @property
     def key(self) -> str:
@@ -149,6 +154,7 @@ def measure(c: Campaign, jobs: list[Job]) -> None:
     import torch
 
     for j in jobs:
+        j.busy = run_folder_busy(j.run_dir)
         res = j.run_dir / "results.json"
         if res.exists():
             r = json.loads(res.read_text())
@@ -212,13 +218,16 @@ def plan_text(c: Campaign, jobs: list[Job], slots: int) -> str:
     lines = [f"campaign {c.name}: experiment={c.experiment}, {len(jobs)} runs",
              f"{'run':<28} {'state':<12} {'evals':>6} {'wall h':>7} {'left h':>7} cores  run dir"]
     for j in jobs:
-        state = j.state + (f" ({j.detail})" if j.detail and j.state != "failed" else "")
+        state = "running" if j.busy else (
+            j.state + (f" ({j.detail})" if j.detail and j.state != "failed" else ""))
         lines.append(f"{j.key:<28} {state:<12} {j.evals_done:>3}/{j.evals_total:<2} "
                      f"{j.wall_s / 3600:>7.2f} {j.left_s / 3600:>7.2f} {j.cores:>5}  "
                      f"{j.run_dir.relative_to(ROOT) if j.run_dir.is_relative_to(ROOT) else j.run_dir}")
         if j.state == "failed":
             lines.append(f"{'':<28} failed: {j.detail}")
-    counts = {s: sum(j.state == s for j in jobs) for s in ("done", "partial", "failed", "not started")}
+    counts = {s: sum(j.state == s and not j.busy for j in jobs)
+              for s in ("done", "partial", "failed", "not started")}
+    counts["running"] = sum(j.busy for j in jobs)
     cpu_h = sum(j.left_s * j.cores for j in jobs) / 3600
     lines.append(", ".join(f"{n} {s}" for s, n in counts.items() if n)
                  + f"; about {cpu_h:.1f} CPU-hours left, {cpu_h / max(slots, 1):.1f} h of wall "
@@ -301,16 +310,25 @@ def run(c: Campaign, slots: int, say=print) -> int:
     for j in jobs:
         if j.state == "done" and (j.run_dir / "results.json").exists():
             keep_record(c, j)  # a run that finished while nobody was copying
-    todo = [j for j in jobs if j.state != "done"]
+    order = {j.key: i for i, j in enumerate(jobs)}
+    todo = [j for j in jobs if j.state != "done" and not j.busy]
+    elsewhere = [j for j in jobs if j.busy]  # left to the process that holds them
     say(plan_text(c, jobs, slots))
     logs = c.runs_root.parent / "campaigns" / c.name
     logs.mkdir(parents=True, exist_ok=True)
     running: list[tuple[Job, subprocess.Popen, object]] = []
-    ends: dict[str, float] = {}  # each running run's expected end (monotonic seconds)
+    ends = {j.key: time.monotonic() + j.left_s for j in elsewhere}  # expected ends (monotonic s)
     failed, last_save = 0, time.monotonic()
-    while todo or running:
-        while (i := next_start(todo, [(j, ends[j.key]) for j, _, _ in running], slots,
-                               time.monotonic())) is not None:
+    while todo or running or elsewhere:
+        for j in [j for j in elsewhere if not run_folder_busy(j.run_dir)]:
+            elsewhere.remove(j)  # its holder ended: keep its record, or resume it here
+            if (j.run_dir / "results.json").exists():
+                keep_record(c, j)
+                say(f"{time.strftime('%H:%M:%S')} done elsewhere {j.key}: record kept")
+            else:
+                todo = sorted([*todo, j], key=lambda t: order[t.key])
+        busy = [(j, ends[j.key]) for j, _, _ in running] + [(j, ends[j.key]) for j in elsewhere]
+        while (i := next_start(todo, busy, slots, time.monotonic())) is not None:
             j = todo.pop(i)
             ends[j.key] = time.monotonic() + j.left_s
             if carry_in(c, j):
@@ -319,6 +337,7 @@ def run(c: Campaign, slots: int, say=print) -> int:
             cmd = [sys.executable, str(ROOT / "train.py"), *j.overrides, "progress=false",
                    f"hydra.run.dir={j.run_dir}"]
             running.append((j, subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log))
+            busy.append((j, ends[j.key]))
             say(f"{time.strftime('%H:%M:%S')} start {j.key} ({j.state}, {j.evals_done}/{j.evals_total})")
         time.sleep(5)
         for item in list(running):

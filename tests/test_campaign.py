@@ -146,3 +146,45 @@ def test_a_later_run_fills_a_core_that_a_waiting_two_core_run_cannot_use():
     assert campaign.next_start([bc], [(act, 3600.0), (ibc, 9000.0)], 2, now=0.0) is None
     # a run asking more cores than the campaign has waits for all of them, not forever
     assert campaign.next_start([gail, bc], [], 1, now=0.0) == 0
+
+
+def test_a_run_another_process_holds_is_shown_running_and_left_to_it(smoke_campaign):
+    from algorithms.common.run_settings import run_folder_lock
+
+    c = smoke_campaign
+    jobs = campaign.plan(c)
+    with run_folder_lock(jobs[1].run_dir):
+        again = campaign.plan(c)
+        assert [j.busy for j in again] == [False, True, False, False]
+        text = campaign.plan_text(c, again, 2)
+        assert "bc/zero_noise/seed1" in text and " running " in text.splitlines()[3]
+        assert text.splitlines()[-1].startswith("3 not started, 1 running;")
+    assert not any(j.busy for j in campaign.plan(c))  # released with its holder
+
+
+@pytest.mark.slow
+def test_the_runner_waits_for_a_run_held_elsewhere_then_resumes_it(smoke_campaign):
+    import subprocess
+    import sys
+
+    c = smoke_campaign
+    c.groups = [{"algo": ["bc"], "env": ["zero_noise"], "seed": [0]}]
+    job = campaign.plan(c)[0]
+    holder = subprocess.Popen(  # another process holds the run folder until told to end
+        [sys.executable, "-c", "import sys\n"
+         "from algorithms.common.run_settings import run_folder_lock\n"
+         "with run_folder_lock(sys.argv[1]):\n    print('held', flush=True)\n    sys.stdin.readline()",
+         str(job.run_dir)], cwd=campaign.ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "held"
+    lines = []
+
+    def say(line):
+        lines.append(line)
+        if len(lines) == 1:  # the runner has planned: the holder ends now
+            holder.stdin.write("\n")
+            holder.stdin.flush()
+    assert campaign.run(c, 2, say=say) == 0
+    holder.wait(timeout=60)
+    assert " running " in lines[0].splitlines()[2]  # left to its holder at first
+    assert any(" start bc/zero_noise/seed0" in ln for ln in lines[1:])  # then run here
+    assert campaign.plan(c)[0].state == "done"

@@ -133,6 +133,17 @@ class run_folder_lock:
         return False
 
 
+def run_folder_busy(run_dir: Path) -> bool:
+    """Whether a train.py holds `run_dir` now (`run_folder_lock`), without waiting."""
+    if not Path(run_dir).parent.is_dir():
+        return False
+    try:
+        with run_folder_lock(run_dir):
+            return False
+    except RunBusy:
+        return True
+
+
 CKPTS = {"best": "best.pt", "last": "checkpoint.pt"}
 
 
