@@ -271,9 +271,10 @@ def check_composed(cfg: DictConfig) -> None:
 
 
 def remove_if_empty(run_dir: Path) -> None:
-    """A run folder that holds only Hydra's log of a job that failed before training is
-    removed, so that it is never counted as an unfinished run."""
-    if run_dir.is_dir() and all(p.suffix == ".log" for p in run_dir.iterdir()):
+    """A run folder that holds only Hydra's log of a job that failed before training (and the
+    run's lock file) is removed, so that it is never counted as an unfinished run."""
+    if run_dir.is_dir() and all(p.suffix == ".log" or p.name == run_folder_lock.LOCK_NAME
+                                for p in run_dir.iterdir()):
         shutil.rmtree(run_dir, ignore_errors=True)
 
 

@@ -117,6 +117,6 @@ def test_a_second_train_py_on_a_busy_run_folder_stops_and_touches_nothing(tmp_pa
     assert r.returncode == 2, r.stderr
     assert "is in use by another train.py" in r.stderr and "hydra.run.dir" in r.stderr
     assert (run_dir / "train.log").read_text().startswith("the first process's log")
-    assert sorted(p.name for p in run_dir.iterdir()) == ["train.log"]  # nothing written or removed
+    assert sorted(p.name for p in run_dir.iterdir()) == [".train.lock", "train.log"]  # nothing else written, nothing removed
     with run_folder_lock(run_dir):  # released: the next holder gets it at once
         pass

@@ -107,14 +107,16 @@ class run_folder_lock:
     """Held while a train.py works in `run_dir`: a second process started on the same folder
     (a campaign relaunched while its runs still go on, the same command in two shells) stops
     at once with a clear message instead of both writing one checkpoint. An OS advisory lock
-    (`filelock`) beside the folder: a holder that dies releases it."""
+    (`filelock`) in the folder (`LOCK_NAME`): a holder that dies releases it."""
+
+    LOCK_NAME = ".train.lock"
 
     def __init__(self, run_dir: Path):
         from filelock import FileLock
 
         self.run_dir = Path(run_dir)
-        self.path = self.run_dir.parent / f".{self.run_dir.name}.train.lock"
-        self.run_dir.parent.mkdir(parents=True, exist_ok=True)
+        self.path = self.run_dir / self.LOCK_NAME
+        self.run_dir.mkdir(parents=True, exist_ok=True)
         self.lock = FileLock(str(self.path), timeout=0)
 
     def __enter__(self):
@@ -135,7 +137,7 @@ class run_folder_lock:
 
 def run_folder_busy(run_dir: Path) -> bool:
     """Whether a train.py holds `run_dir` now (`run_folder_lock`), without waiting."""
-    if not Path(run_dir).parent.is_dir():
+    if not Path(run_dir).is_dir():
         return False
     try:
         with run_folder_lock(run_dir):
