@@ -106,7 +106,7 @@ def test_a_generation_killed_midway_leaves_no_dataset(tmp_path):
 
 
 def test_a_second_train_py_on_a_busy_run_folder_stops_and_touches_nothing(tmp_path):
-    from algorithms.common.run_settings import run_folder_lock
+    from algorithms.common.run_settings import run_folder_busy, run_folder_lock
 
     run_dir = tmp_path / "run"
     run_dir.mkdir()
@@ -118,5 +118,4 @@ def test_a_second_train_py_on_a_busy_run_folder_stops_and_touches_nothing(tmp_pa
     assert "is in use by another train.py" in r.stderr and "hydra.run.dir" in r.stderr
     assert (run_dir / "train.log").read_text().startswith("the first process's log")
     assert sorted(p.name for p in run_dir.iterdir()) == [".train.lock", "train.log"]  # nothing else written, nothing removed
-    with run_folder_lock(run_dir):  # released: the next holder gets it at once
-        pass
+    assert not run_folder_busy(run_dir)  # released with its holder: the next one gets it at once
