@@ -5,8 +5,9 @@
     python -m sweeps.campaign save evidence_cpu           # carry unfinished runs' checkpoints
 
 A campaign is a file `conf/campaign/<name>.yaml`: the experiment every run gets, groups of
-runs (each a product of algorithms, noise levels and seeds, in priority order), the cores a
-run keeps busy and a prior estimate of each algorithm's wall time. Every run is an ordinary
+runs (each a product of algorithms, noise levels and seeds, in priority order; a group may add
+`overrides`, which make its runs a variant in their own run directories, and its own prior
+`estimate_h`), the cores a run keeps busy and a prior estimate of each algorithm's wall time. Every run is an ordinary
 `train.py` run directory, so relaunching continues the campaign: a finished run is kept, an
 unfinished one resumes from its `checkpoint.pt` (train.py does both), the rest start. A run
 another process works in (train.py holds its folder: a runner still going, a shell) is shown
@@ -52,6 +53,8 @@ class Job:
     env: str
     seed: int
     overrides: list[str]
+    variant: tuple[str, ...] = ()  # the group's own overrides beyond algo, env and seed
+    prior_h: float | None = None   # the group's prior wall hours per run, if it gives one
     run_dir: Path = Path()
     state: str = "not started"  # done | partial | failed | not started
     evals_done: int = 0
@@ -64,7 +67,7 @@ class Job:
 
     @property
     def key(self) -> str:
-        return f"{self.algo}/{self.env}/seed{self.seed}"
+        return "/".join([self.algo, self.env, f"seed{self.seed}", *self.variant])
 
 
 @dataclass
@@ -83,13 +86,15 @@ class Campaign:
     def jobs(self) -> list[Job]:
         out, seen = [], set()
         for g in self.groups:
+            variant = tuple(str(o) for o in g.get("overrides", ()))
             for algo, env, seed in itertools.product(g["algo"], g["env"], g["seed"]):
-                if (algo, env, seed) in seen:
+                if (algo, env, seed, variant) in seen:
                     continue
-                seen.add((algo, env, seed))
+                seen.add((algo, env, seed, variant))
                 out.append(Job(algo, env, int(seed), [f"experiment={self.experiment}",
                                                        f"algo={algo}", f"env={env}",
-                                                       f"seed={seed}"],
+                                                       f"seed={seed}", *variant],
+                               variant=variant, prior_h=g.get("estimate_h"),
                                cores=int(self.cores.get(algo, 1))))
         return out
 
@@ -105,8 +110,18 @@ def load_campaign(name: str) -> Campaign:
     if missing:
         raise CampaignError(f"{path} lacks {', '.join(missing)}")
     for i, g in enumerate(spec["groups"]):
-        if not isinstance(g, dict) or set(g) != {"algo", "env", "seed"}:
-            raise CampaignError(f"{path}: group {i} must give exactly algo, env and seed lists")
+        if (not isinstance(g, dict) or not {"algo", "env", "seed"} <= set(g)
+                or not set(g) <= {"algo", "env", "seed", "overrides", "estimate_h"}):
+            raise CampaignError(f"{path}: group {i} must give algo, env and seed lists "
+                                f"(and may give overrides and estimate_h), got {g}")
+        if not isinstance(g.get("overrides", []), list) or any(
+                not isinstance(o, str) or "=" not in o for o in g.get("overrides", [])):
+            raise CampaignError(f"{path}: group {i}'s overrides must be a list of key=value "
+                                f"strings, got {g['overrides']!r}")
+        if "estimate_h" in g and not (isinstance(g["estimate_h"], (int, float))
+                                      and g["estimate_h"] > 0):
+            raise CampaignError(f"{path}: group {i}'s estimate_h must be a number of hours > 0, "
+                                f"got {g['estimate_h']!r}")
     rel = lambda p: Path(p) if Path(p).is_absolute() else ROOT / p  # noqa: E731
     return Campaign(name=name, experiment=str(spec["experiment"]), records=rel(spec["records"]),
                     checkpoints=rel(spec["checkpoints"]),
@@ -190,12 +205,13 @@ def estimate(c: Campaign, jobs: list[Job]) -> None:
     def whole(j: Job) -> float:
         return j.wall_s if j.state == "done" else j.wall_s / j.evals_done * j.evals_total
 
-    def typical(algo: str, env: str) -> float:
-        for pick in (lambda o: o.algo == algo and o.env == env, lambda o: o.algo == algo):
+    def typical(j: Job) -> float:  # a variant is measured only by runs of the same variant
+        same = lambda o: o.algo == j.algo and o.variant == j.variant  # noqa: E731
+        for pick in (lambda o: same(o) and o.env == j.env, same):
             seen = [whole(o) for o in done + partial if pick(o)]
             if seen:
                 return sum(seen) / len(seen)
-        return 3600.0 * c.estimate_h.get(algo, 1.0)
+        return 3600.0 * (j.prior_h or c.estimate_h.get(j.algo, 1.0))
 
     for j in jobs:
         if j.state == "done":
@@ -203,7 +219,7 @@ def estimate(c: Campaign, jobs: list[Job]) -> None:
         elif j.state == "partial" and j.evals_done > 0:
             j.left_s = j.wall_s / j.evals_done * (j.evals_total - j.evals_done)
         else:
-            j.left_s = typical(j.algo, j.env)
+            j.left_s = typical(j)
 
 
 def plan(c: Campaign) -> list[Job]:
@@ -215,16 +231,17 @@ def plan(c: Campaign) -> list[Job]:
 
 
 def plan_text(c: Campaign, jobs: list[Job], slots: int) -> str:
+    w = max([28, *(len(j.key) for j in jobs)])
     lines = [f"campaign {c.name}: experiment={c.experiment}, {len(jobs)} runs",
-             f"{'run':<28} {'state':<12} {'evals':>6} {'wall h':>7} {'left h':>7} cores  run dir"]
+             f"{'run':<{w}} {'state':<12} {'evals':>6} {'wall h':>7} {'left h':>7} cores  run dir"]
     for j in jobs:
         state = "running" if j.busy else (
             j.state + (f" ({j.detail})" if j.detail and j.state != "failed" else ""))
-        lines.append(f"{j.key:<28} {state:<12} {j.evals_done:>3}/{j.evals_total:<2} "
+        lines.append(f"{j.key:<{w}} {state:<12} {j.evals_done:>3}/{j.evals_total:<2} "
                      f"{j.wall_s / 3600:>7.2f} {j.left_s / 3600:>7.2f} {j.cores:>5}  "
                      f"{j.run_dir.relative_to(ROOT) if j.run_dir.is_relative_to(ROOT) else j.run_dir}")
         if j.state == "failed":
-            lines.append(f"{'':<28} failed: {j.detail}")
+            lines.append(f"{'':<{w}} failed: {j.detail}")
     counts = {s: sum(j.state == s and not j.busy for j in jobs)
               for s in ("done", "partial", "failed", "not started")}
     counts["running"] = sum(j.busy for j in jobs)

@@ -100,13 +100,39 @@ def test_bad_campaigns_are_one_line_errors(tmp_path, monkeypatch, capsys):
     assert e.value.code == 2 and "no campaign 'nope'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         campaign.main(["plan", "bad"])
-    assert "group 0 must give exactly algo, env and seed" in capsys.readouterr().err
+    assert "group 0 must give algo, env and seed lists" in capsys.readouterr().err
+    (tmp_path / "bad.yaml").write_text("experiment: smoke\nrecords: r\ncheckpoints: c\n"
+                                       "groups:\n  - {algo: [bc], env: [zero_noise], seed: [0],"
+                                       " overrides: [algo.lr]}\n")
+    with pytest.raises(SystemExit):
+        campaign.main(["plan", "bad"])
+    assert "overrides must be a list of key=value strings" in capsys.readouterr().err
+
+
+def test_a_group_with_overrides_is_a_variant_in_its_own_run_directories(smoke_campaign):
+    c = smoke_campaign
+    c.groups = [{"algo": ["bc"], "env": ["zero_noise"], "seed": [0]},
+                {"algo": ["bc"], "env": ["zero_noise"], "seed": [0],
+                 "overrides": ["algo.iterations=7"], "estimate_h": 0.5}]
+    jobs = campaign.plan(c)
+    plain, variant = jobs
+    assert variant.key == "bc/zero_noise/seed0/algo.iterations=7"
+    assert "algo.iterations=7" in variant.overrides and "algo.iterations=7" in variant.run_dir.name
+    assert plain.run_dir != variant.run_dir
+    # the variant's prior is its group's, and the plain run's measured time is not the variant's
+    plain.run_dir.mkdir(parents=True)
+    (plain.run_dir / "results.json").write_text(json.dumps({"evaluations": _evaluations([1, 1]),
+                                                            "train_wall_s": 8.0}))
+    plain, variant = campaign.plan(c)
+    assert plain.state == "done" and variant.left_s == pytest.approx(0.5 * 3600)
+    assert "bc/zero_noise/seed0/algo.iterations=7" in campaign.plan_text(c, [plain, variant], 2)
 
 
 def test_the_cpu_evidence_campaign_plans():
     c = campaign.load_campaign("evidence_cpu")
     keys = [j.key for j in c.jobs()]
-    assert len(keys) == len(set(keys)) == 32
+    assert len(keys) == len(set(keys)) == 33
+    assert "gail/zero_noise/seed0/algo.iterations=1000" in keys  # GAIL's longer curve
     assert "ibc/high_noise/seed0" in keys and "ibc/high_noise/seed1" not in keys
     assert keys[:2] == ["act/zero_noise/seed0", "diffusion/zero_noise/seed0"]  # budgets measured first
     assert set(keys[:12]) == {f"{a}/{e}/seed0" for a in ("bc", "dagger", "act", "diffusion", "gail", "ibc")

@@ -13,6 +13,9 @@ groups:
   - {algo: [act, diffusion], env: [zero_noise], seed: [0]}
   - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise, high_noise], seed: [0]}
   - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise], seed: [1, 2]}
+  # GAIL's curve past its budget, to project what success would need: 5x the iterations
+  # (1000 x 8 rollouts, 1/16 of the paper's 128 000 rollouts), a variant with its own records
+  - {algo: [gail], env: [zero_noise], seed: [0], overrides: [algo.iterations=1000], estimate_h: 2.7}
   - {algo: [bc, dagger, act, diffusion], env: [high_noise], seed: [1, 2]}
   # IBC and GAIL at high noise take seed 0 only (the time is not there; the table says so)
 cores: {gail: 2}                   # GAIL's two collector processes
