@@ -376,7 +376,11 @@ class IBC(Algorithm):
         """InfoNCE on held-out pairs (counter-examples from a training-length chain drawn on
         `generator`), the Langevin argmin at the inference settings, and diagnostics: the
         expert action's energy rank among `RANK_SAMPLES` uniform actions (`rank_median`,
-        `top1`: ranked first) and the inference chain's mean energy drop (`langevin_drop`)."""
+        `top1`: ranked first), the inference chain's mean energy drop (`langevin_drop`) and
+        how the chosen action's energy compares with the expert action's: `energy_gap`, the
+        mean of E(a*) - E(chosen), and `argmin_below_expert`, the share of rows where the
+        chosen action has the lower energy. Far from the expert with a negative gap, the
+        sampler missed the expert's basin; with a positive gap, the model prefers another action."""
         cfg = self.cfg
         obs_idx, _ = window_indices(data["episode"], cfg.obs_history, 1)
         window = data["observation"].float()[obs_idx[rows]].to(self.device)
@@ -406,10 +410,12 @@ class IBC(Algorithm):
         finally:
             self.streams = saved
         e_end = self.model(obs, self.act_norm(pred))
+        gap = (e_star - e_end).flatten()
         return {"loss": float(nce), "baseline_loss": float(torch.log(torch.tensor(1.0 + k))),
                 "pred": pred, "target": expert, "rank_median": float(rank.median()),
                 "top1": float((rank == 0).float().mean()),
-                "langevin_drop": float(e0.mean() - e_end.mean())}
+                "langevin_drop": float(e0.mean() - e_end.mean()),
+                "energy_gap": float(gap.mean()), "argmin_below_expert": float((gap > 0).float().mean())}
 
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         window = self.history(obs)

@@ -211,7 +211,8 @@ def heldout_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
 DIAGNOSTICS = {
     "gail": ["train/disc_expert_acc", "train/disc_policy_acc", "val/disc_expert_acc",
              "train/log_std_mean", "train/kl", "train/trpo_accepted", "train/reward_mean"],
-    "ibc": ["val/rank_median", "val/top1", "val/langevin_drop", "val/loss", "train/nce"],
+    "ibc": ["val/rank_median", "val/top1", "val/langevin_drop", "val/energy_gap",
+            "val/argmin_below_expert", "val/loss", "train/nce"],
     "diffusion": ["val/denoise_t0", "val/denoise_t10", "val/denoise_t50", "val/denoise_t99",
                   "val/ddpm_pos_err", "val/ddim_pos_err", "val/ddpm_rot_err", "val/ddim_rot_err"],
     "act": ["val/l1", "val/kl", "train/l1", "train/kl"],

@@ -127,6 +127,30 @@ def test_greedy_inference_returns_the_minimum_of_each_rows_energy():
     assert algo.model.seen[0].shape == (6 * 256, 6)
 
 
+def test_heldout_energy_gap_tells_a_missed_basin_from_a_model_that_prefers_another_action():
+    """The expert action at the well's minimum: nothing the sampler finds has lower energy
+    (gap <= 0). The expert action at a corner of the box, far from both wells: the sampler's
+    choice is lower on every row (gap > 0), the model prefers another action."""
+    from algorithms.common.chunking import window_indices
+
+    ds = EpisodesDataset(lengths=(20, 20), obs_dim=3, act_dim=2)
+    ds.data["observation"] = torch.randn(40, 3, generator=torch.Generator().manual_seed(2))
+    algo = make("ibc", dict(TINY, inference_samples=256, inference_langevin_steps=100), context(ds))
+    algo.model = TwoWells(2)
+    rows = torch.arange(0, 40, 5)
+    obs_idx, _ = window_indices(ds.data["episode"], 2, 1)
+    features = algo.features(ds.data["observation"][obs_idx[rows]])
+    for expert, below in ((algo.act_norm.inverse(algo.model.target(features)), 0.0),
+                          (algo.act_norm.inverse(torch.ones(len(rows), 2)), 1.0)):
+        data = ds.data.clone()
+        data["action"][rows] = expert
+        with torch.no_grad():
+            out = algo.heldout(data, rows, RolloutStreams(row_seeds(0, len(rows))),
+                               torch.Generator().manual_seed(0))
+        assert out["argmin_below_expert"] == below
+        assert (out["energy_gap"] > 0.1) if below else (out["energy_gap"] <= 0.0)
+
+
 # ----------------------------------------------------------------------------- learning
 @pytest.mark.slow
 def test_infonce_learns_a_toy_function():
