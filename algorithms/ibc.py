@@ -415,7 +415,8 @@ class IBC(Algorithm):
                 "pred": pred, "target": expert, "rank_median": float(rank.median()),
                 "top1": float((rank == 0).float().mean()),
                 "langevin_drop": float(e0.mean() - e_end.mean()),
-                "energy_gap": float(gap.mean()), "argmin_below_expert": float((gap > 0).float().mean())}
+                "energy_gap": float(gap.mean()),
+                "argmin_below_expert": float((gap > 0).float().mean())}
 
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         window = self.history(obs)

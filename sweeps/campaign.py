@@ -7,11 +7,11 @@
 A campaign is a file `conf/campaign/<name>.yaml`: the experiment every run gets, groups of
 runs (each a product of algorithms, noise levels and seeds, in priority order; a group may add
 `overrides`, which make its runs a variant in their own run directories, and its own prior
-`estimate_h`), the cores a run keeps busy and a prior estimate of each algorithm's wall time. Every run is an ordinary
-`train.py` run directory, so relaunching continues the campaign: a finished run is kept, an
-unfinished one resumes from its `checkpoint.pt` (train.py does both), the rest start. A run
-another process works in (train.py holds its folder: a runner still going, a shell) is shown
-`running` and left to it; once it is let go, its record is kept or, unfinished, it resumes here.
+`estimate_h`), the cores a run keeps busy and a prior estimate of each algorithm's wall time.
+Every run is an ordinary `train.py` run directory, so relaunching continues the campaign: a
+finished run is kept, an unfinished one resumes from its `checkpoint.pt` (train.py does both),
+the rest start. A run another process works in (train.py holds its folder: a runner still
+going, a shell) is shown `running` and left to it; once it is let go, its record is kept or, unfinished, it resumes here.
 
 Sessions end and machines change, so two things are copied out of `outputs/` as they happen:
 each finished run's record (`sweeps.records`: results, config, best rollouts and the policy
