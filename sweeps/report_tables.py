@@ -209,6 +209,15 @@ def seeds_text(seeds: list[int]) -> str:
     return ", ".join(out)
 
 
+def glance_seeds(by_env: dict[str, list[int]]) -> str:
+    """One seed list when every noise level has the same seeds, else one per level
+    ('zero 0-2; high 0'), so a row never hides which level has fewer."""
+    texts = {e: seeds_text(s) for e, s in by_env.items()}
+    if len(set(texts.values())) == 1:
+        return next(iter(texts.values()))
+    return "; ".join(f"{e.removesuffix('_noise')} {s}" for e, s in texts.items())
+
+
 def glance_grid(noise_tables: list[NoiseTable], paper: dict) -> Grid:
     """The README's results at a glance: per budget, every algorithm at the largest demo
     count, success at the best evaluation and normalised return per noise level, the seeds
@@ -230,8 +239,8 @@ def glance_grid(noise_tables: list[NoiseTable], paper: dict) -> Grid:
             if not live:
                 continue
             expert = series == EXPERT
-            seeds = "episodes" if expert else "; ".join(
-                sorted({f"{seeds_text(c.seeds)}" for c in live}))
+            seeds = "episodes" if expert else glance_seeds(
+                {e: c.seeds for e, c in zip(envs, cells) if c is not None and not c.missing})
             row = [ALGO_NAMES.get(series[0], series[0]), t.budget,
                    "-" if expert or not series[1] else series[1], seeds]
             for c in cells:

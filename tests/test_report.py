@@ -405,6 +405,7 @@ def test_results_at_a_glance_names_budget_variant_and_seeds(tmp_path):
     for seed in (0, 1, 2):
         fake_run(tmp_path, f"bc{seed}", seed=seed, demos=200, success=0.9)
     fake_run(tmp_path, "dz", algo="dagger", demos=200, env="zero_noise")
+    fake_run(tmp_path, "dz1", algo="dagger", seed=1, demos=200, env="zero_noise")
     fake_run(tmp_path, "dh", algo="dagger", demos=200, env="high_noise")
     fake_run(tmp_path, "real", seed=0, demos=200, overrides=["scene=realistic"])
     t = noise_table(find_runs([tmp_path]).runs, Settings(resamples=20))
@@ -416,6 +417,7 @@ def test_results_at_a_glance_names_budget_variant_and_seeds(tmp_path):
     assert bc[7:10] == ["not run"] * 3 and bc[10:] == ["0.43", "n/a"]
     assert by[("BC", "scene=realistic")][-2:] == ["-", "-"]  # the paper did not study it
     assert by[("DAgger", "-")][7] == "50 %" and by[("DAgger", "-")][-1] == "0.39"
+    assert by[("DAgger", "-")][3] == "zero 0-1; high 0"  # fewer seeds at one level: said
 
 
 def test_the_readmes_results_table_is_the_reports():
