@@ -4,8 +4,9 @@ demos never showed it.
     python -m sweeps.failures outputs/runs/bc/zero_noise/paper/demos200_seed0 [--out f.json]
     python -m sweeps.failures <run dir> --eval 3     # evaluation 3 (eval.save_all_rollouts=true)
 
-Reads a run's best evaluation (`best_rollouts.npz`: every step's observation and action,
-`best.pt`: each rollout's success), or with `--eval k` any evaluation of a run trained with
+Reads a run's best evaluation (`best_rollouts.npz`: every step's observation and action;
+each rollout's success from `best.pt`, or from `results.json` in a record that ships
+without the policy), or with `--eval k` any evaluation of a run trained with
 `eval.save_all_rollouts=true` (`rollouts/eval<k>.npz`), and the expert dataset it trained on.
 Per rollout, from its observations (per arm: [6-D rotation to the goal, goal - flange (m),
 cbrt(pin - hole) (m^(1/3)), EWMA force (N), EWMA torque (N m)]; the pin-hole offset here is
@@ -17,7 +18,11 @@ the observed one, without noise at zero noise):
   not down: jammed or still pressing), `near` (xy < 20 mm: the insertion expert's range,
   not lined up), `far` (never came near the pins: path following failed);
 - `outside_demos`: the fraction of its steps with some feature outside the expert data's
-  0.1-99.9 % range, and the feature group most often outside (e.g. force).
+  0.1-99.9 % range, and the feature group most often outside (e.g. force);
+- `action_change`: the mean |v_t - v_(t-1)| (m/s) of its commanded velocities between
+  consecutive control steps, beside the demos' (`demos_action_change`): a policy whose
+  action jumps from step to step (a search that lands in a different place each time) fails
+  even when its average action error is small.
 """
 from __future__ import annotations
 
@@ -47,13 +52,25 @@ def phase(success: bool, end_xy_mm: float) -> str:
     return "near" if end_xy_mm < NEAR_MM else "far"
 
 
-def analyse(obs: np.ndarray, rollout: np.ndarray, successes: list[bool],
-            expert_obs: np.ndarray) -> dict:
-    """Per-rollout failure records and a summary (see the module docstring)."""
-    lo, hi = np.percentile(expert_obs, [0.1, 99.9], axis=0)
+def action_change(actions: np.ndarray, episode: np.ndarray) -> float:
+    """Mean |v_t - v_(t-1)| (m/s) of the commanded velocities over consecutive steps of the
+    same episode (rows in time order within each episode)."""
+    from algorithms.common.validation import POS  # lazy: it loads torch
+
+    same = episode[1:] == episode[:-1]
+    steps = np.abs(np.diff(actions[:, POS], axis=0))[same]
+    return round(float(steps.mean()), 4) if len(steps) else 0.0
+
+
+def analyse(obs: np.ndarray, actions: np.ndarray, rollout: np.ndarray, successes: list[bool],
+            expert: dict[str, np.ndarray]) -> dict:
+    """Per-rollout failure records and a summary (see the module docstring); `expert` holds the
+    expert data's `observation`, `action` and `episode`."""
+    lo, hi = np.percentile(expert["observation"], [0.1, 99.9], axis=0)
     per = []
     for i, ok in enumerate(successes):
-        o = obs[rollout == i]
+        mine = rollout == i
+        o = obs[mine]
         if not len(o):
             continue
         off = offsets_mm(o)
@@ -68,7 +85,8 @@ def analyse(obs: np.ndarray, rollout: np.ndarray, successes: list[bool],
                                       for a, x in enumerate(xy[-1])],
                     "closest_xy_mm": round(float(xy.max(axis=1).min()), 2),
                     "outside_demos": round(float(outside.any(axis=1).mean()), 3),
-                    "most_outside": max(by_group, key=by_group.get) if outside.any() else None})
+                    "most_outside": max(by_group, key=by_group.get) if outside.any() else None,
+                    "action_change": action_change(actions[mine], rollout[mine])})
     phases = [r["phase"] for r in per]
 
     def mean_outside(success: bool) -> float | None:  # None: no such rollout
@@ -76,7 +94,8 @@ def analyse(obs: np.ndarray, rollout: np.ndarray, successes: list[bool],
         return round(float(np.mean(vals)), 3) if vals else None
 
     return {"rollouts": per, "phases": {p: phases.count(p) for p in ("seated", "aligned", "near", "far")},
-            "failed_outside_demos": mean_outside(False), "seated_outside_demos": mean_outside(True)}
+            "failed_outside_demos": mean_outside(False), "seated_outside_demos": mean_outside(True),
+            "demos_action_change": action_change(expert["action"], expert["episode"])}
 
 
 def analyse_run(run_dir: Path, evaluation: int | None = None) -> dict:
@@ -90,7 +109,9 @@ def analyse_run(run_dir: Path, evaluation: int | None = None) -> dict:
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
     if evaluation is None:
-        best = checkpoint.load(run_dir / "best.pt")["evaluation"]
+        best = (checkpoint.load(run_dir / "best.pt")["evaluation"]
+                if (run_dir / "best.pt").exists()
+                else json.loads((run_dir / "results.json").read_text())["best"])
         samples = np.load(run_dir / "best_rollouts.npz")
         successes, step = best["successes"], best["step"]
     else:
@@ -98,8 +119,8 @@ def analyse_run(run_dir: Path, evaluation: int | None = None) -> dict:
         successes, step = samples["successes"].tolist(), int(samples["step"])
     expert = load_dataset(dataset_dir(cfg.data.root, cfg.env.name, "train", cfg.env.scene.variant),
                           n_episodes=int(cfg.demos), verify=False)
-    out = analyse(samples["observation"], samples["rollout"], successes,
-                  expert.data["observation"].numpy())
+    out = analyse(samples["observation"], samples["action"], samples["rollout"], successes,
+                  {k: expert.data[k].numpy() for k in ("observation", "action", "episode")})
     return {"run": str(run_dir), "evaluation": "best" if evaluation is None else evaluation,
             "best_step" if evaluation is None else "step": step, **out}
 
@@ -115,8 +136,10 @@ def main(argv=None) -> None:
                         "with eval.save_all_rollouts=true")
     args = p.parse_args(argv)
     if args.evaluation is None:
-        needs = ("config.yaml", "best.pt", "best_rollouts.npz")
+        needs = ("config.yaml", "best_rollouts.npz")
         how = "that has evaluated once, with eval.save_best_rollouts=true"
+        if not any((args.run / f).exists() for f in ("best.pt", "results.json")):
+            needs += ("best.pt",)  # neither: name the one a run has while it trains
     else:
         needs = ("config.yaml", f"rollouts/eval{args.evaluation}.npz")
         how = (f"trained with eval.save_all_rollouts=true that has run evaluation "
@@ -131,11 +154,13 @@ def main(argv=None) -> None:
              else f"evaluation {args.evaluation} at step {rec['step']}")
     print(f"{rec['run']} ({which}): phases {rec['phases']}; "
           f"steps outside the demos' range: failed {rec['failed_outside_demos']}, "
-          f"seated {rec['seated_outside_demos']}")
+          f"seated {rec['seated_outside_demos']}; the demos' action change "
+          f"{rec['demos_action_change']} m/s per step")
     for r in rec["rollouts"]:
         print(f"  rollout {r['rollout']}: {r['phase']:8s} {r['steps']:5d} steps, end |xy|, |z| per arm "
               f"{r['end_offset_mm']} mm, closest xy {r['closest_xy_mm']} mm, outside demos "
-              f"{r['outside_demos']:.1%} (most: {r['most_outside']})")
+              f"{r['outside_demos']:.1%} (most: {r['most_outside']}), action change "
+              f"{r['action_change']} m/s per step")
     if args.out:
         args.out.write_text(json.dumps(rec, indent=1))
 

@@ -15,12 +15,25 @@ def _obs(xy_mm: float, z_mm: float, force: float = 5.0, steps: int = 4) -> np.nd
     return o
 
 
+def _velocities(*per_step: float) -> np.ndarray:
+    """Actions (T, 18) whose commanded velocities (both arms, every axis) are `per_step`."""
+    a = np.zeros((len(per_step), 18))
+    a[:, [6, 7, 8, 15, 16, 17]] = np.asarray(per_step)[:, None]
+    return a
+
+
 def test_phases_offsets_and_what_lies_outside_the_demos():
-    expert = np.concatenate([_obs(x, 10.0) for x in (0.5, 5.0, 50.0)])
+    expert = {"observation": np.concatenate([_obs(x, 10.0) for x in (0.5, 5.0, 50.0)]),
+              "action": np.concatenate([_velocities(0.0, 0.1, 0.2, 0.3)] * 3),
+              "episode": np.repeat(np.arange(3), 4)}  # 0.1 m/s per step, not across episodes
     rollouts = [_obs(0.1, 0.2), _obs(1.0, 10.0, force=30.0), _obs(10.0, 30.0), _obs(100.0, 40.0)]
     obs = np.concatenate(rollouts)
+    actions = np.concatenate([_velocities(0.0, 0.1, 0.2, 0.3)] * 3 + [_velocities(1, -1, 1, -1)])
     rollout = np.repeat(np.arange(4), 4)
-    rec = failures.analyse(obs, rollout, [True, False, False, False], expert)
+    rec = failures.analyse(obs, actions, rollout, [True, False, False, False], expert)
+    assert rec["demos_action_change"] == 0.1
+    assert rec["rollouts"][0]["action_change"] == 0.1
+    assert rec["rollouts"][3]["action_change"] == 2.0  # jumping between +-1 m/s every step
     assert rec["phases"] == {"seated": 1, "aligned": 1, "near": 1, "far": 1}
     r = {x["rollout"]: x for x in rec["rollouts"]}
     assert r[1]["end_offset_mm"] == [[1.0, 10.0], [1.0, 10.0]]
@@ -46,7 +59,8 @@ def test_any_evaluation_of_a_run_that_kept_them_all(smoke_data, tmp_path, capsys
         if int(b["step"]) == int(z["step"]):  # the best is the last: the same rollouts
             assert np.array_equal(z["observation"], b["observation"])
     failures.main([str(run), "--eval", "1"])
-    assert "evaluation 1 at step 200" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "evaluation 1 at step 200" in out and "action change" in out
     with pytest.raises(SystemExit) as e:
         failures.main([str(run), "--eval", "7"])
     assert e.value.code == 2
