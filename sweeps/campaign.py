@@ -11,7 +11,8 @@ runs (each a product of algorithms, noise levels and seeds, in priority order; a
 Every run is an ordinary `train.py` run directory, so relaunching continues the campaign: a
 finished run is kept, an unfinished one resumes from its `checkpoint.pt` (train.py does both),
 the rest start. A run another process works in (train.py holds its folder: a runner still
-going, a shell) is shown `running` and left to it; once it is let go, its record is kept or, unfinished, it resumes here.
+going, a shell) is shown `running` and left to it; once it is let go, its record is kept or,
+unfinished, it resumes here.
 
 Sessions end and machines change, so two things are copied out of `outputs/` as they happen:
 each finished run's record (`sweeps.records`: results, config, best rollouts and the policy

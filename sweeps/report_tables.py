@@ -235,12 +235,11 @@ def glance_grid(noise_tables: list[NoiseTable], paper: dict) -> Grid:
             if d != largest:
                 continue
             cells = [t.cells.get((series, d, e)) for e in envs]
-            live = [c for c in cells if c is not None and not c.missing]
+            live = {e: c for e, c in zip(envs, cells) if c is not None and not c.missing}
             if not live:
                 continue
             expert = series == EXPERT
-            seeds = "episodes" if expert else glance_seeds(
-                {e: c.seeds for e, c in zip(envs, cells) if c is not None and not c.missing})
+            seeds = "episodes" if expert else glance_seeds({e: c.seeds for e, c in live.items()})
             row = [ALGO_NAMES.get(series[0], series[0]), t.budget,
                    "-" if expert or not series[1] else series[1], seeds]
             for c in cells:
