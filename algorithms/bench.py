@@ -93,11 +93,12 @@ class SyntheticDataset:
                                 "episode": torch.arange(n_eps).repeat_interleave(length)}, [n])
 
 
-def _algo(name: str, device: torch.device, **over):
+def _algo(name: str, device: torch.device, policy_block: int = 10, **over):
     cfg = algo_config(name, "paper", **over)
     data = SyntheticDataset()
     ctx = Context(dataset=data, obs_dim=data.data["observation"].shape[1],
-                  act_dim=data.data["action"].shape[1], seed=0, device=device)
+                  act_dim=data.data["action"].shape[1], seed=0, device=device,
+                  policy_block=policy_block)
     algo = build(cfg, ctx)
     return algo, algo.cfg
 
@@ -118,8 +119,9 @@ def _sync(device):
 
 def inference(name: str, device: torch.device, batch: int, **over) -> dict:
     """ms per network call through the acting policy (one call predicts a whole chunk), the
-    FLOPs (counted on the warm-up call) and weight bytes of that call."""
-    algo, cfg = _algo(name, device, **over)
+    FLOPs (counted on the warm-up call) and weight bytes of that call. The acting block is
+    the batch (`eval.policy_block`), so batch 1 is one row, not one row padded to a block."""
+    algo, cfg = _algo(name, device, policy_block=batch, **over)
     obs = torch.randn(batch, 36, generator=torch.Generator().manual_seed(0))
     policy = algo.acting_policy()
     td = TensorDict({"observation": obs}, [batch])

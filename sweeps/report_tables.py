@@ -628,22 +628,34 @@ def evaluation_rows(runs: list[Run]) -> list[dict]:
         out.append(dict(algorithm=r.algorithm, variant=r.variant, env=r.env, demos=r.demos,
                         seed=r.seed, successes=succ, mean_success=float(np.mean(succ)),
                         best_eval=r.best_index + 1, best_success=succ[r.best_index],
-                        best_return=float(r.best["return_mean"])))
+                        best_return=float(r.best["return_mean"]),
+                        train_min=float(r.train_wall_s) / 60.0))
     return out
 
 
 def evaluation_grid(rows: list[dict], budget: str) -> "Grid":
     n = max(len(r["successes"]) for r in rows)
     header = (["Alg.", "variant", "env", "N.T.", "seed"] + [f"eval {k + 1}" for k in range(n)]
-              + ["mean", "best (by return)"])
+              + ["mean", "best (by return)", "best return", "train min"])
     body = [[ALGO_NAMES.get(r["algorithm"], r["algorithm"]), r["variant"] or "-", r["env"],
              str(r["demos"]), str(r["seed"])]
             + [f"{v:.0f}" for v in r["successes"]] + [""] * (n - len(r["successes"]))
-            + [f"{r['mean_success']:.0f}", f"{r['best_success']:.0f} (eval {r['best_eval']})"]
+            + [f"{r['mean_success']:.0f}", f"{r['best_success']:.0f} (eval {r['best_eval']})",
+               f"{r['best_return']:.2f}", f"{r['train_min']:.1f}"]
             for r in rows]
     return Grid(header, body, f"Success (%) at every evaluation of every training run, its mean "
                               f"over the evaluations and at the best evaluation by mean return "
-                              f"(what the tables report), budget={budget}.")
+                              f"(what the tables report), that evaluation's mean return and "
+                              f"the run's training wall time in minutes, budget={budget}.")
+
+
+def evaluations_markdown(runs: list[Run], budget: str) -> str | None:
+    """`tables/evaluations_<budget>.md`: the evaluation grid of one budget's runs, caption first."""
+    rows = evaluation_rows(runs)
+    if not rows:
+        return None
+    grid = evaluation_grid(rows, budget)
+    return f"{grid.caption}\n\n{grid.markdown()}"
 
 
 def write_csv(path: Path, records: list[dict], fields=None) -> Path:

@@ -8,7 +8,8 @@ defaults:
 runs: outputs/runs    # a folder of run directories, or a list: runs=[outputs/runs,outputs/runs8]
 out: outputs/report   # replaced as a whole, and only by a complete report
 seed: 0               # seeds the bootstrap resampling and the Wasserstein subsamples
-readme: null          # README.md: also replace its generated results block with tables/glance.md
+docs: []              # Markdown files whose generated blocks are refilled from this report's tables:
+                      # docs=[README.md,docs/results.md] (each block's first line names its table)
 
 bootstrap:
   resamples: 2000     # percentile bootstrap over runs (seeds / design rows)
