@@ -30,6 +30,16 @@ def colour(algo: str):
     return plt.get_cmap("tab10")(i % 10)
 
 
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+
+def marker(algo: str) -> str:
+    """A fixed, hollow-drawn marker shape per algorithm, so curves that coincide (two
+    algorithms at 0 % everywhere) stay visible and tell apart."""
+    i = ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER) + zlib.crc32(algo.encode()) % 2
+    return MARKERS[i % len(MARKERS)]
+
+
 def line_style(series, all_series) -> str:
     variants = sorted({v for a, v in all_series if a == series[0]})
     return STYLES[variants.index(series[1]) % len(STYLES)]
@@ -124,8 +134,8 @@ def learning_chart(curves: dict, metric: str, budget: str, stem: Path, formats) 
                 c = panel[sr]
                 x, y = np.asarray(c["x"]), np.asarray(c[metric], dtype=float)
                 se = np.nan_to_num(np.asarray(c[f"{metric}_se"], dtype=float))
-                ax.plot(x, y, line_style(sr, all_series), color=colour(sr[0]), marker="o", ms=3,
-                        label=series_label(sr))
+                ax.plot(x, y, line_style(sr, all_series), color=colour(sr[0]), marker=marker(sr[0]),
+                        ms=5, mfc="none", mew=1.1, label=series_label(sr))
                 ax.fill_between(x, y - se, y + se, color=colour(sr[0]), alpha=0.15, lw=0)
             if not panel:
                 ax.text(0.5, 0.5, "no runs", ha="center", va="center", transform=ax.transAxes)

@@ -505,3 +505,12 @@ def test_a_figure_without_data_is_one_line_naming_what_makes_it(tmp_path):
     assert any(e.startswith("Training loss: left out") for e in echo)
     assert "python video.py run=<run dir>" in page
     assert not list((tmp_path / "out" / "figures").glob("training_loss_*"))
+
+
+def test_each_algorithm_is_drawn_in_its_own_colour_and_marker():
+    """Curves that coincide (two algorithms at 0 % throughout) stay apart by their markers."""
+    from sweeps.report_figures import colour, marker
+
+    algos = ("bc", "ibc", "dagger", "gail", "act", "diffusion")
+    assert len({marker(a) for a in algos}) == len({colour(a) for a in algos}) == len(algos)
+    assert marker("my_algo") == marker("my_algo")  # stable for an algorithm not listed
