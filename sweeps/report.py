@@ -319,20 +319,22 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
                    for k in range(len(c["x"]))]
         page.links([tables.write_csv(tdir / f"learning_{b}.csv", records)])
     records = tables.record_curves(runs)
-    if any("val/pos_err" in c for c in records.values()):
+    if any("val/pos_err" in keys for cells in records.values() for keys in cells.values()):
         page.heading("Held-out validation and learning diagnostics", 3)
         page.figure(figs.heldout_chart(records, budget, fdir / f"heldout_{b}", formats),
                     f"Error of the action each policy would execute on held-out expert "
                     f"transitions (the validation split) against the expert's, velocity part (m/s) "
                     f"and rotation part (rad, geodesic angle), beside the mean-action predictor "
-                    f"(dashed); mean over seeds, budget={budget}.")
+                    f"(grey, in its policy's line style); one line per noise level and demo "
+                    f"count, mean over seeds, budget={budget}.")
         page.figure(figs.diagnostics_chart(records, budget, fdir / f"diagnostics_{b}", formats),
                     f"Each algorithm's learning diagnostics at its evaluations (val/: on held-out "
-                    f"data; train/: the latest training log), mean over seeds, budget={budget}.")
-        flat = [dict(budget=budget, algorithm=sr[0], variant=sr[1], key=key, progress=float(x[i]),
-                     value=float(y[i]), n=n)
-                for sr, keys in sorted(records.items()) for key, (x, y, n) in keys.items()
-                for i in range(len(x))]
+                    f"data; train/: the latest training log), one line per noise level and "
+                    f"demo count, mean over seeds, budget={budget}.")
+        flat = [dict(budget=budget, algorithm=sr[0], variant=sr[1], env=e, demos=d, key=key,
+                     progress=float(x[i]), value=float(y[i]), n=n)
+                for sr, cells in sorted(records.items()) for (e, d), keys in cells.items()
+                for key, (x, y, n) in keys.items() for i in range(len(x))]
         page.links([tables.write_csv(tdir / f"records_{b}.csv", flat)])
     losses = tables.loss_curves(runs)
     if not losses and any(r.kind == "training" for r in runs):

@@ -189,30 +189,54 @@ def loss_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
     return save(fig, stem, formats)
 
 
+def cell_label(cell, cells) -> str:
+    """A line's name within one algorithm's panel: its noise level, and its demo count when
+    the panel has several."""
+    env, demos = cell
+    name = ENV_TITLES.get(env, env)
+    return name if len({d for _, d in cells}) == 1 else f"{name}, {demos} demos"
+
+
+def cell_styles(cells) -> dict:
+    return {c: STYLES[k % len(STYLES)] for k, c in enumerate(cells)}
+
+
+def seed_counts(cells: dict, key: str) -> str:
+    ns = sorted({keys[key][2] for keys in cells.values() if key in keys})
+    return "" if not ns else f"n={ns[0]}" if len(ns) == 1 else f"n={ns[0]}-{ns[-1]}"
+
+
 def heldout_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
     """Held-out action error against training progress: one column per algorithm, position
-    (m/s) above rotation (rad), each with the mean-action baseline dashed."""
-    series = [sr for sr in sorted(curves, key=series_sort_key) if "val/pos_err" in curves[sr]]
-    fig, axes = plt.subplots(2, max(1, len(series)), figsize=(3.2 * max(1, len(series)), 5.2),
+    (m/s) above rotation (rad); one line per noise level and demo count, each beside its own
+    mean-action baseline (grey, same line style): the levels' data and baselines differ."""
+    series = [sr for sr in sorted(curves, key=series_sort_key)
+              if any("val/pos_err" in keys for keys in curves[sr].values())]
+    fig, axes = plt.subplots(2, max(1, len(series)), figsize=(3.2 * max(1, len(series)), 5.4),
                              squeeze=False)
     for j, sr in enumerate(series):
-        c = curves[sr]
+        cells = {c: keys for c, keys in curves[sr].items() if "val/pos_err" in keys}
+        style = cell_styles(cells)
         for i, (part, unit) in enumerate((("pos", "m/s"), ("rot", "rad"))):
             ax = axes[i][j]
-            x, y, n = c[f"val/{part}_err"]
-            ax.plot(x, y, "-o", ms=3, color=colour(sr[0]), label="policy")
-            bx, by, _ = c[f"val/baseline_{part}_err"]
-            ax.plot(bx, by, "--", color="grey", label="mean action")
+            for cell, keys in cells.items():
+                x, y, _ = keys[f"val/{part}_err"]
+                ax.plot(x, y, style[cell], marker=marker(sr[0]), ms=4, mfc="none", color=colour(sr[0]),
+                        label=cell_label(cell, cells))
+                if f"val/baseline_{part}_err" in keys:
+                    bx, by, _ = keys[f"val/baseline_{part}_err"]
+                    ax.plot(bx, by, style[cell], color="grey", lw=1)
             ax.set_ylim(bottom=0)
             ax.grid(alpha=0.3)
             if i == 0:
-                ax.set_title(f"{series_label(sr)} (n={n})", fontsize=9)
+                ax.set_title(f"{series_label(sr)} ({seed_counts(cells, 'val/pos_err')})", fontsize=9)
+                ax.legend(fontsize=7, frameon=False)
             else:
                 ax.set_xlabel("training progress (fraction of steps)")
             if j == 0:
                 ax.set_ylabel(f"held-out {'velocity' if part == 'pos' else 'rotation'} error ({unit})")
-                ax.legend(fontsize=7, frameon=False)
-    fig.suptitle(f"Held-out action error of the executed action, mean over seeds, budget={budget}")
+    fig.suptitle(f"Held-out action error of the executed action (grey: the mean-action "
+                 f"predictor), mean over seeds, budget={budget}")
     fig.tight_layout()
     return save(fig, stem, formats)
 
@@ -233,24 +257,35 @@ DIAGNOSTICS = {
 
 def diagnostics_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
     """Each algorithm's learning diagnostics (`DIAGNOSTICS`) at its evaluations: one row per
-    algorithm, one small panel per quantity (their units differ)."""
-    rows = [(sr, [k for k in DIAGNOSTICS.get(sr[0], []) if k in curves[sr]])
-            for sr in sorted(curves, key=series_sort_key)]
-    rows = [(sr, keys) for sr, keys in rows if keys]
+    algorithm, one small panel per quantity (their units differ), one line per noise level
+    and demo count."""
+    rows = []
+    for sr in sorted(curves, key=series_sort_key):
+        present = {k for keys in curves[sr].values() for k in keys}
+        keys = [k for k in DIAGNOSTICS.get(sr[0], []) if k in present]
+        if keys:
+            rows.append((sr, keys))
     cols = max((len(keys) for _, keys in rows), default=1)
-    fig, axes = plt.subplots(max(1, len(rows)), cols, figsize=(2.6 * cols, 2.2 * max(1, len(rows))),
+    fig, axes = plt.subplots(max(1, len(rows)), cols, figsize=(2.6 * cols, 2.3 * max(1, len(rows))),
                              squeeze=False)
     for ax in axes.flat:
         ax.set_visible(False)
     for i, (sr, keys) in enumerate(rows):
+        cells = curves[sr]
+        style = cell_styles(cells)
         for j, key in enumerate(keys):
             ax = axes[i][j]
             ax.set_visible(True)
-            x, y, n = curves[sr][key]
-            ax.plot(x, y, "-o", ms=3, color=colour(sr[0]))
+            for cell, values in cells.items():
+                if key in values:
+                    x, y, _ = values[key]
+                    ax.plot(x, y, style[cell], marker=marker(sr[0]), ms=3.5, mfc="none",
+                            color=colour(sr[0]), label=cell_label(cell, cells))
             ax.set_title(f"{series_label(sr)}: {key}", fontsize=7)
             ax.tick_params(labelsize=6)
             ax.grid(alpha=0.3)
+            if j == 0:
+                ax.legend(fontsize=6, frameon=False)
     fig.suptitle(f"Learning diagnostics at each evaluation, mean over seeds, budget={budget}")
     fig.tight_layout()
     return save(fig, stem, formats)

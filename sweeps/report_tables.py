@@ -525,15 +525,17 @@ def learning_curves(runs: list[Run]) -> dict:
 
 
 def record_curves(runs: list[Run]) -> dict:
-    """series -> key -> (x, mean over seeds, n) of every number each evaluation records beside
-    its return: the held-out validation (`val/...`) and the latest training metrics
-    (`train/...`); x = the evaluation's step as a fraction of the run's last step."""
-    train = [r for r in runs if r.kind == "training"]
+    """series -> (env, demos) -> key -> (x, mean over seeds, n) of every number each
+    evaluation records beside its return: the held-out validation (`val/...`) and the latest
+    training metrics (`train/...`); x = the evaluation's step as a fraction of the run's last
+    step. Noise levels and demo counts stay apart: their data, and so their baselines, differ."""
     groups = defaultdict(list)
-    for r in train:
-        groups[r.series].append(r)
-    out = {}
-    for sr, rs in groups.items():
+    for r in runs:
+        if r.kind == "training":
+            groups[(r.series, (r.env, r.demos))].append(r)
+    out = defaultdict(dict)
+    for (sr, cell), rs in sorted(groups.items(), key=lambda g: (series_sort_key(g[0][0]),
+                                                                 env_sort_key(g[0][1][0]), g[0][1][1])):
         per_key = defaultdict(lambda: defaultdict(list))  # key -> eval index -> values
         xs = defaultdict(list)
         for r in rs:
@@ -545,11 +547,11 @@ def record_curves(runs: list[Run]) -> dict:
                         if v is not None and math.isfinite(v):
                             per_key[key][k].append(float(v))
         if per_key:
-            out[sr] = {key: (np.array([np.mean(xs[k]) for k in sorted(vals)]),
-                             np.array([np.mean(vals[k]) for k in sorted(vals)]),
-                             max(len(v) for v in vals.values()))
-                       for key, vals in sorted(per_key.items())}
-    return out
+            out[sr][cell] = {key: (np.array([np.mean(xs[k]) for k in sorted(vals)]),
+                                   np.array([np.mean(vals[k]) for k in sorted(vals)]),
+                                   max(len(v) for v in vals.values()))
+                             for key, vals in sorted(per_key.items())}
+    return dict(out)
 
 
 def loss_curves(runs: list[Run]) -> dict:

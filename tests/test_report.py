@@ -514,3 +514,30 @@ def test_each_algorithm_is_drawn_in_its_own_colour_and_marker():
     algos = ("bc", "ibc", "dagger", "gail", "act", "diffusion")
     assert len({marker(a) for a in algos}) == len({colour(a) for a in algos}) == len(algos)
     assert marker("my_algo") == marker("my_algo")  # stable for an algorithm not listed
+
+
+def test_held_out_curves_keep_noise_levels_apart(tmp_path):
+    """Each noise level has its own data and mean-action baseline: averaging them would mix
+    two different quantities (and a zero-noise gap of -2 with a high-noise one of +0.6)."""
+    import json as _json
+
+    from sweeps.report_figures import diagnostics_chart, heldout_chart
+    from sweeps.report_tables import record_curves
+
+    for name, env, seed, err in (("z0", "zero_noise", 0, 1.0), ("z1", "zero_noise", 1, 3.0),
+                                 ("h0", "high_noise", 0, 10.0)):
+        d = fake_run(tmp_path / "runs", name, env=env, seed=seed, demos=200)
+        res = _json.loads((d / "results.json").read_text())
+        for e in res["evaluations"]:
+            e["validation"] = {"val/pos_err": err, "val/baseline_pos_err": 2 * err,
+                               "val/rot_err": err, "val/baseline_rot_err": 2 * err, "val/loss": -err}
+        (d / "results.json").write_text(_json.dumps(res))
+    curves = record_curves(find_runs([tmp_path / "runs"]).runs)
+    cells = curves[("bc", "")]
+    assert list(cells) == [("zero_noise", 200), ("high_noise", 200)]
+    x, y, n = cells[("zero_noise", 200)]["val/pos_err"]
+    assert n == 2 and list(y) == [2.0, 2.0] and list(x) == [0.5, 1.0]
+    assert list(cells[("high_noise", 200)]["val/baseline_pos_err"][1]) == [20.0, 20.0]
+    assert heldout_chart(curves, "cpu", tmp_path / "ho", ["png"])[0].stat().st_size > 0
+    assert list(cells[("high_noise", 200)]["val/loss"][1]) == [-10.0, -10.0]
+    assert diagnostics_chart(curves, "cpu", tmp_path / "dg", ["png"])[0].stat().st_size > 0
