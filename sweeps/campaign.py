@@ -20,7 +20,8 @@ when small) into the campaign's `records` folder, and, every `save_every_min` an
 the checkpoint of every unfinished run into its `checkpoints` folder. `run` puts a carried
 checkpoint back before it resumes a run that is missing from `outputs/`. Commit both folders.
 
-The plan's estimate of what is left comes from measured times: a finished run's training and
+The plan's estimate of what is left comes from measured times (and each run's expected end,
+`ends in h`, from running them in plan order on the cores given): a finished run's training and
 evaluation wall time, an unfinished run's time per evaluation so far; a run not started takes
 the mean of its algorithm's measured runs at the same noise level (else at any level, else
 the campaign's prior), times the cores it keeps busy.
@@ -231,15 +232,38 @@ def plan(c: Campaign) -> list[Job]:
     return jobs
 
 
+def schedule(jobs: list[Job], slots: int) -> dict[str, float]:
+    """Each unfinished run's expected end, in seconds from now, if `run` with `slots` cores
+    went on from here (the same `next_start` rule; a running run ends after its `left_s`;
+    a failed one is not retried; with no run going, the first one always starts)."""
+    running = [(j, j.left_s) for j in jobs if j.busy]
+    todo = [j for j in jobs if j.state not in ("done", "failed") and not j.busy]
+    ends, now = {j.key: end for j, end in running}, 0.0
+    while todo:
+        i = next_start(todo, running, slots, now)
+        if i is not None:
+            j = todo.pop(i)
+            ends[j.key] = now + j.left_s
+            running.append((j, ends[j.key]))
+            continue
+        first = min(running, key=lambda r: r[1])
+        running.remove(first)
+        now = max(now, first[1])
+    return ends
+
+
 def plan_text(c: Campaign, jobs: list[Job], slots: int) -> str:
     w = max([28, *(len(j.key) for j in jobs)])
+    ends = schedule(jobs, slots)
     lines = [f"campaign {c.name}: experiment={c.experiment}, {len(jobs)} runs",
-             f"{'run':<{w}} {'state':<12} {'evals':>6} {'wall h':>7} {'left h':>7} cores  run dir"]
+             f"{'run':<{w}} {'state':<12} {'evals':>6} {'wall h':>7} {'left h':>7} {'ends in h':>9} "
+             f"cores  run dir"]
     for j in jobs:
         state = "running" if j.busy else (
             j.state + (f" ({j.detail})" if j.detail and j.state != "failed" else ""))
+        end = f"{ends[j.key] / 3600:>9.2f}" if j.key in ends else f"{'-':>9}"
         lines.append(f"{j.key:<{w}} {state:<12} {j.evals_done:>3}/{j.evals_total:<2} "
-                     f"{j.wall_s / 3600:>7.2f} {j.left_s / 3600:>7.2f} {j.cores:>5}  "
+                     f"{j.wall_s / 3600:>7.2f} {j.left_s / 3600:>7.2f} {end} {j.cores:>5}  "
                      f"{j.run_dir.relative_to(ROOT) if j.run_dir.is_relative_to(ROOT) else j.run_dir}")
         if j.state == "failed":
             lines.append(f"{'':<{w}} failed: {j.detail}")
@@ -247,9 +271,10 @@ def plan_text(c: Campaign, jobs: list[Job], slots: int) -> str:
               for s in ("done", "partial", "failed", "not started")}
     counts["running"] = sum(j.busy for j in jobs)
     cpu_h = sum(j.left_s * j.cores for j in jobs) / 3600
+    last = max(ends.values(), default=0.0) / 3600
     lines.append(", ".join(f"{n} {s}" for s, n in counts.items() if n)
-                 + f"; about {cpu_h:.1f} CPU-hours left, {cpu_h / max(slots, 1):.1f} h of wall "
-                   f"time on {slots} cores")
+                 + f"; about {cpu_h:.1f} CPU-hours left; on {slots} cores the last run ends in "
+                   f"about {last:.1f} h")
     return "\n".join(lines)
 
 

@@ -214,3 +214,19 @@ def test_the_runner_waits_for_a_run_held_elsewhere_then_resumes_it(smoke_campaig
     assert " running " in lines[0].splitlines()[2]  # left to its holder at first
     assert any(" start bc/zero_noise/seed0" in ln for ln in lines[1:])  # then run here
     assert campaign.plan(c)[0].state == "done"
+
+
+def test_the_plan_says_when_each_run_is_expected_to_end():
+    """Plan order on 2 cores: a two-core run waits for both cores, a short one fills the gap."""
+    def job(algo, seed, cores, left_h, state="not started", busy=False):
+        return campaign.Job(algo, "zero_noise", seed, [], cores=cores, left_s=left_h * 3600,
+                            state=state, busy=busy)
+
+    jobs = [job("act", 0, 1, 1.0, busy=True), job("ibc", 0, 1, 2.0), job("gail", 0, 2, 1.0),
+            job("bc", 1, 1, 0.5), job("bc", 0, 1, 0.0, state="done"),
+            job("dagger", 0, 1, 1.0, state="failed")]
+    ends = {k: v / 3600 for k, v in campaign.schedule(jobs, 2).items()}
+    assert ends == {"act/zero_noise/seed0": 1.0, "ibc/zero_noise/seed0": 2.0,
+                    "bc/zero_noise/seed1": 1.5, "gail/zero_noise/seed0": 3.0}
+    assert campaign.schedule(jobs[2:3], 1) == {"gail/zero_noise/seed0": 3600.0}  # gets the one core
+    assert "ends in h" in campaign.plan_text(campaign.load_campaign("evidence_cpu"), [], 2)
