@@ -255,14 +255,15 @@ def schedule(jobs: list[Job], slots: int) -> dict[str, float]:
 def plan_text(c: Campaign, jobs: list[Job], slots: int) -> str:
     w = max([28, *(len(j.key) for j in jobs)])
     ends = schedule(jobs, slots)
+    states = {j.key: "running" if j.busy else (
+        j.state + (f" ({j.detail})" if j.detail and j.state != "failed" else "")) for j in jobs}
+    sw = max([12, *(len(v) for v in states.values())])
     lines = [f"campaign {c.name}: experiment={c.experiment}, {len(jobs)} runs",
-             f"{'run':<{w}} {'state':<12} {'evals':>6} {'wall h':>7} {'left h':>7} {'ends in h':>9} "
+             f"{'run':<{w}} {'state':<{sw}} {'evals':>6} {'wall h':>7} {'left h':>7} {'ends in h':>9} "
              f"cores  run dir"]
     for j in jobs:
-        state = "running" if j.busy else (
-            j.state + (f" ({j.detail})" if j.detail and j.state != "failed" else ""))
         end = f"{ends[j.key] / 3600:>9.2f}" if j.key in ends else f"{'-':>9}"
-        lines.append(f"{j.key:<{w}} {state:<12} {j.evals_done:>3}/{j.evals_total:<2} "
+        lines.append(f"{j.key:<{w}} {states[j.key]:<{sw}} {j.evals_done:>3}/{j.evals_total:<2} "
                      f"{j.wall_s / 3600:>7.2f} {j.left_s / 3600:>7.2f} {end} {j.cores:>5}  "
                      f"{j.run_dir.relative_to(ROOT) if j.run_dir.is_relative_to(ROOT) else j.run_dir}")
         if j.state == "failed":
