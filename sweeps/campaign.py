@@ -235,9 +235,9 @@ def plan(c: Campaign) -> list[Job]:
 def schedule(jobs: list[Job], slots: int) -> dict[str, float]:
     """Each unfinished run's expected end, in seconds from now, if `run` with `slots` cores
     went on from here (the same `next_start` rule; a running run ends after its `left_s`;
-    a failed one is not retried; with no run going, the first one always starts)."""
+    a failed one is tried again, as `run` does; with no run going, the first one starts)."""
     running = [(j, j.left_s) for j in jobs if j.busy]
-    todo = [j for j in jobs if j.state not in ("done", "failed") and not j.busy]
+    todo = [j for j in jobs if j.state != "done" and not j.busy]
     ends, now = {j.key: end for j, end in running}, 0.0
     while todo:
         i = next_start(todo, running, slots, now)

@@ -1,6 +1,8 @@
 """The report's figures (matplotlib, Agg backend), each written in every configured format.
 
-One colour per algorithm across all figures, one line style per variant. A value without runs
+One colour and one marker per algorithm across all figures; one line style per variant, or,
+where a panel shows one algorithm (held-out errors, diagnostics), per noise level and demo
+count. A value without runs
 behind it is never drawn as 0: spider axes without data are gaps (named in the legend),
 Wasserstein bars without data say "missing".
 """
@@ -37,7 +39,7 @@ def marker(algo: str) -> str:
     """A fixed, hollow-drawn marker shape per algorithm, so curves that coincide (two
     algorithms at 0 % everywhere) stay visible and tell apart."""
     i = ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER) + zlib.crc32(algo.encode()) % 2
-    return MARKERS[i % len(MARKERS)]
+    return MARKERS[i]
 
 
 def line_style(series, all_series) -> str:

@@ -643,7 +643,7 @@ def evaluation_grid(rows: list[dict], budget: str) -> "Grid":
              str(r["demos"]), str(r["seed"])]
             + [f"{v:.0f}" for v in r["successes"]] + [""] * (n - len(r["successes"]))
             + [f"{r['mean_success']:.0f}", f"{r['best_success']:.0f} (eval {r['best_eval']})",
-               f"{r['best_return']:.2f}", f"{r['train_min']:.1f}"]
+               f"{r['best_return']:.2f}", f"{r['train_min']:.1f}" if r["train_min"] > 0 else "n/a"]
             for r in rows]
     return Grid(header, body, f"Success (%) at every evaluation of every training run, its mean "
                               f"over the evaluations and at the best evaluation by mean return "
@@ -651,12 +651,8 @@ def evaluation_grid(rows: list[dict], budget: str) -> "Grid":
                               f"the run's training wall time in minutes, budget={budget}.")
 
 
-def evaluations_markdown(runs: list[Run], budget: str) -> str | None:
-    """`tables/evaluations_<budget>.md`: the evaluation grid of one budget's runs, caption first."""
-    rows = evaluation_rows(runs)
-    if not rows:
-        return None
-    grid = evaluation_grid(rows, budget)
+def captioned_markdown(grid: "Grid") -> str:
+    """A table file's text: the caption, a blank line, the table (`tables/evaluations_*.md`)."""
     return f"{grid.caption}\n\n{grid.markdown()}"
 
 

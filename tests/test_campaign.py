@@ -226,7 +226,10 @@ def test_the_plan_says_when_each_run_is_expected_to_end():
             job("bc", 1, 1, 0.5), job("bc", 0, 1, 0.0, state="done"),
             job("dagger", 0, 1, 1.0, state="failed")]
     ends = {k: v / 3600 for k, v in campaign.schedule(jobs, 2).items()}
+    # the failed run is tried again (as `run` does), after the two-core one in plan order
     assert ends == {"act/zero_noise/seed0": 1.0, "ibc/zero_noise/seed0": 2.0,
-                    "bc/zero_noise/seed1": 1.5, "gail/zero_noise/seed0": 3.0}
+                    "bc/zero_noise/seed1": 1.5, "gail/zero_noise/seed0": 3.0,
+                    "dagger/zero_noise/seed0": 4.0}
     assert campaign.schedule(jobs[2:3], 1) == {"gail/zero_noise/seed0": 3600.0}  # gets the one core
-    assert "ends in h" in campaign.plan_text(campaign.load_campaign("evidence_cpu"), [], 2)
+    text = campaign.plan_text(campaign.load_campaign("evidence_cpu"), jobs, 2)
+    assert "ends in h" in text and "the last run ends in about 4.0 h" in text
