@@ -441,14 +441,19 @@ def test_the_readmes_results_table_is_the_reports():
         "`python -m sweeps.report runs=results docs=[README.md,docs/results.md]`")
 
 
-def test_the_campaigns_table_in_the_docs_is_the_reports():
+def test_every_evaluation_table_in_the_docs_is_the_reports():
+    """docs/results.md's per-run tables (one per budget) are generated blocks too."""
     from sweeps.report_tables import captioned_markdown, evaluation_grid, evaluation_rows
 
-    cpu = [r for r in find_runs([ROOT / "results"]).runs if r.budget == "cpu"]
-    table = captioned_markdown(evaluation_grid(evaluation_rows(cpu), "cpu"))
-    assert committed_blocks("docs/results.md")["tables/evaluations_cpu.md"] == table, (
-        "docs/results.md's campaign table is stale: regenerate it with "
-        "`python -m sweeps.report runs=results docs=[README.md,docs/results.md]`")
+    runs = find_runs([ROOT / "results"]).runs
+    blocks = {k: v for page in ("README.md", *(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md")))
+              for k, v in committed_blocks(page).items() if k.startswith("tables/evaluations_")}
+    assert {"tables/evaluations_cpu.md", "tables/evaluations_paper.md"} <= set(blocks)
+    for name, text in blocks.items():
+        budget = name.removeprefix("tables/evaluations_").removesuffix(".md")
+        table = captioned_markdown(evaluation_grid(evaluation_rows([r for r in runs if r.budget == budget]), budget))
+        assert text == table, (f"the {name} block in the docs is stale: regenerate it with "
+                               f"`python -m sweeps.report runs=results docs=[README.md,docs/results.md]`")
 
 
 def test_docs_blocks_are_refilled_from_the_report_and_a_bad_one_changes_nothing(tmp_path):
