@@ -9,14 +9,16 @@ checkpoints: results/checkpoints/evidence_cpu   # unfinished runs' checkpoints, 
 runs_root: outputs/runs
 # in priority order: a budget's first run (seed 0, zero noise) before the rest, then every
 # cell at seed 0, then seeds 1-2, so a campaign cut short still covers them all; within seeds
-# 1-2 the short runs and those whose checkpoints are too large to carry (Diffusion) come
-# before the long, carried ones (GAIL's long variant, IBC)
+# 1-2 the short runs and those whose checkpoints are too large to carry (Diffusion's; DAgger's
+# late in a run, as its aggregate grows past carry_max_mb) come before the long, carried ones
+# (GAIL's long variant, IBC)
 groups:
   - {algo: [act, diffusion], env: [zero_noise], seed: [0]}
   - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise, high_noise], seed: [0]}
   - {algo: [bc, dagger, act, diffusion], env: [zero_noise], seed: [1, 2]}
-  - {algo: [diffusion, bc, act, dagger], env: [high_noise], seed: [1, 2]}
+  - {algo: [diffusion, bc, act], env: [high_noise], seed: [1, 2]}
   - {algo: [gail], env: [zero_noise], seed: [1, 2]}
+  - {algo: [dagger], env: [high_noise], seed: [1, 2]}
   # GAIL's curve past its budget, to project what success would need: 5x the iterations
   # (1000 x 8 rollouts, 1/16 of the paper's 128 000 rollouts), a variant with its own records
   - {algo: [gail], env: [zero_noise], seed: [0], overrides: [algo.iterations=1000], estimate_h: 2.7}
