@@ -9,9 +9,9 @@ checkpoints: results/checkpoints/evidence_cpu   # unfinished runs' checkpoints, 
 runs_root: outputs/runs
 # in priority order: a budget's first run (seed 0, zero noise) before the rest, then every
 # cell at seed 0, then seeds 1-2, so a campaign cut short still covers them all; within seeds
-# 1-2 the short runs and those whose checkpoints are too large to carry (Diffusion's; DAgger's
-# late in a run, as its aggregate grows past carry_max_mb) come before the long, carried ones
-# (GAIL's long variant, IBC)
+# 1-2 the short runs and those whose checkpoints are too large to carry (Diffusion's 95 MB,
+# DAgger's 64 MB and more: its aggregate) come before the long, carried ones (GAIL's long
+# variant, IBC)
 groups:
   - {algo: [act, diffusion], env: [zero_noise], seed: [0]}
   - {algo: [bc, dagger, act, diffusion, gail, ibc], env: [zero_noise, high_noise], seed: [0]}
