@@ -25,11 +25,16 @@ plt.rcParams.update({"svg.hashsalt": "bimanual-report", "font.size": 9})
 STYLES = ("-", "--", ":", "-.")
 
 
+def algo_index(algo: str, spare: int) -> int:
+    """An algorithm's place in `ALGO_ORDER`; an unknown one's one of `spare` places after it,
+    from a stable hash of its name (Python's `hash` is salted per process, so a report would
+    change colours and markers from run to run)."""
+    return ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER) + zlib.crc32(algo.encode()) % spare
+
+
 def colour(algo: str):
-    """A fixed colour per algorithm; an unknown one's from a stable hash of its name (Python's
-    `hash` is salted per process, so a report would change colours from run to run)."""
-    i = ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER) + zlib.crc32(algo.encode()) % 3
-    return plt.get_cmap("tab10")(i % 10)
+    """A fixed colour per algorithm."""
+    return plt.get_cmap("tab10")(algo_index(algo, 3) % 10)
 
 
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
@@ -38,8 +43,7 @@ MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 def marker(algo: str) -> str:
     """A fixed, hollow-drawn marker shape per algorithm, so curves that coincide (two
     algorithms at 0 % everywhere) stay visible and tell apart."""
-    i = ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER) + zlib.crc32(algo.encode()) % 2
-    return MARKERS[i]
+    return MARKERS[algo_index(algo, len(MARKERS) - len(ALGO_ORDER))]
 
 
 def line_style(series, all_series) -> str:
@@ -141,8 +145,8 @@ def learning_chart(curves: dict, metric: str, budget: str, stem: Path, formats) 
                 ax.fill_between(x, y - se, y + se, color=colour(sr[0]), alpha=0.15, lw=0)
             if not panel:
                 ax.text(0.5, 0.5, "no runs", ha="center", va="center", transform=ax.transAxes)
-            ns = sorted({n for c in panel.values() for n in c["n"]})
-            n_txt = "" if not ns else f", n={ns[0]}" if len(ns) == 1 else f", n={ns[0]}-{ns[-1]}"
+            n_txt = n_range(n for c in panel.values() for n in c["n"])
+            n_txt = f", {n_txt}" if n_txt else ""
             ax.set_title(f"{ENV_TITLES.get(e, e)}, {d} demos{n_txt}", fontsize=9)
             if metric == "succ":
                 ax.set_ylim(-5, 105)
@@ -203,9 +207,14 @@ def cell_styles(cells) -> dict:
     return {c: STYLES[k % len(STYLES)] for k, c in enumerate(cells)}
 
 
-def seed_counts(cells: dict, key: str) -> str:
-    ns = sorted({keys[key][2] for keys in cells.values() if key in keys})
+def n_range(ns) -> str:
+    """`n=3` or `n=1-3` for the seed counts behind a panel's lines ("" without any)."""
+    ns = sorted(set(ns))
     return "" if not ns else f"n={ns[0]}" if len(ns) == 1 else f"n={ns[0]}-{ns[-1]}"
+
+
+def seed_counts(cells: dict, key: str) -> str:
+    return n_range(keys[key][2] for keys in cells.values() if key in keys)
 
 
 def heldout_chart(curves: dict, budget: str, stem: Path, formats) -> list[Path]:
