@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -346,6 +347,15 @@ def next_start(todo: list[Job], running: list[tuple[Job, float]], slots: int,
     return None
 
 
+def train_command(j: Job) -> list[str]:
+    """train.py's command line for a job. The run directory is quoted for Hydra's override
+    grammar: a variant's directory name holds its overrides, '=' included."""
+    # in a quoted value a backslash is literal unless it comes before a quote or the end
+    quoted = re.sub(r"(\\*)('|$)", lambda m: m[1] * 2 + ("\\'" if m[2] else ""), str(j.run_dir))
+    return [sys.executable, str(ROOT / "train.py"), *j.overrides, "progress=false",
+            f"hydra.run.dir='{quoted}'"]
+
+
 def run(c: Campaign, slots: int, say=print) -> int:
     """Start or resume every unfinished run, `slots` cores at a time, in plan order (a later
     run fills cores a waiting multi-core run cannot use yet: `next_start`); returns the
@@ -378,9 +388,7 @@ def run(c: Campaign, slots: int, say=print) -> int:
             if carry_in(c, j):
                 say(f"{j.key}: resuming from the carried checkpoint")
             log = open(logs / f"{j.key.replace('/', '_')}.log", "a")
-            cmd = [sys.executable, str(ROOT / "train.py"), *j.overrides, "progress=false",
-                   f"hydra.run.dir={j.run_dir}"]
-            running.append((j, subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log))
+            running.append((j, subprocess.Popen(train_command(j), cwd=ROOT, stdout=log, stderr=subprocess.STDOUT), log))
             busy.append((j, ends[j.key]))
             say(f"{time.strftime('%H:%M:%S')} start {j.key} ({j.state}, {j.evals_done}/{j.evals_total})")
         time.sleep(5)

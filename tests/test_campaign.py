@@ -128,6 +128,21 @@ def test_a_group_with_overrides_is_a_variant_in_its_own_run_directories(smoke_ca
     assert "bc/zero_noise/seed0/algo.iterations=7" in campaign.plan_text(c, [plain, variant], 2)
 
 
+def test_a_variants_command_line_parses_back_to_its_run_directory(smoke_campaign, tmp_path):
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    c = smoke_campaign
+    c.groups = [{"algo": ["bc"], "env": ["zero_noise"], "seed": [0],
+                 "overrides": ["algo.iterations=7"], "estimate_h": 0.5}]
+    (variant,) = campaign.plan(c)
+    odd = campaign.Job("bc", "zero_noise", 0, ["algo=bc"], run_dir=tmp_path / "it's a=b\\c'\\")
+    for job in (variant, odd):
+        parsed = OverridesParser.create().parse_overrides(campaign.train_command(job)[2:])
+        given = {o.get_key_element(): o.value() for o in parsed}
+        assert given["hydra.run.dir"] == str(job.run_dir)
+        assert all(given[o.split("=", 1)[0]] is not None for o in job.overrides)
+
+
 def test_the_cpu_evidence_campaign_plans():
     c = campaign.load_campaign("evidence_cpu")
     keys = [j.key for j in c.jobs()]
