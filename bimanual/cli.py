@@ -257,6 +257,18 @@ SKIP_PRECHECK = {"-m", "--multirun", "--info", "-i", "--shell-completion", "-sc"
                  "-cn", "--config-path", "-cp", "--config-dir", "-cd", "--experimental-rerun"}
 
 
+def quote_value(arg: str) -> str:
+    """`key=value` with the value quoted for Hydra's override grammar when it holds '=' (a
+    variant's run directory is named after its overrides, `..._scene=realistic`): unquoted,
+    Hydra refuses it. Anything else is returned as it is."""
+    key, sep, value = arg.partition("=")
+    if arg.startswith("-") or not sep or "=" not in value or value[:1] in ("'", '"'):
+        return arg
+    # in a quoted value a backslash is literal unless it comes before a quote or the end
+    value = re.sub(r"(\\*)('|$)", lambda m: m[1] * 2 + ("\\'" if m[2] else ""), value)
+    return f"{key}='{value}'"
+
+
 def split_argv(argv: list[str]) -> tuple[list[str], list[str]]:
     """(Hydra's flags, the key=value overrides) of a command line."""
     flags, overrides, i = [], [], 0
@@ -286,7 +298,7 @@ def hydra_entry(config_dir: Path, prog: str, doc: str, config_name: str = "confi
                                 version_base=None)(task)
 
         def entry():
-            argv = sys.argv[1:]
+            sys.argv[1:] = argv = [quote_value(a) for a in sys.argv[1:]]  # Hydra reads sys.argv
             if any(a in ("-h", "--help") for a in argv):
                 print(help_text(prog, doc, Path(config_dir), config_name, groups=groups))
                 sys.exit(0)
@@ -311,7 +323,7 @@ def compose_args(config_dir: Path, prog: str, doc: str, argv: list[str] | None =
                  config_name: str = "config", check: Callable | None = None):
     """The config of a command that runs without Hydra's job machinery (no output folder, no
     logging set-up): `key=value` arguments with the same help and one-line errors."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = [quote_value(a) for a in (sys.argv[1:] if argv is None else argv)]
     config_dir = Path(config_dir)
     if any(a in ("-h", "--help") for a in argv):
         print(help_text(prog, doc, config_dir, config_name, groups=False, hydra=False))

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import re
 import shutil
 import subprocess
 import sys
@@ -348,12 +347,10 @@ def next_start(todo: list[Job], running: list[tuple[Job, float]], slots: int,
 
 
 def train_command(j: Job) -> list[str]:
-    """train.py's command line for a job. The run directory is quoted for Hydra's override
-    grammar: a variant's directory name holds its overrides, '=' included."""
-    # in a quoted value a backslash is literal unless it comes before a quote or the end
-    quoted = re.sub(r"(\\*)('|$)", lambda m: m[1] * 2 + ("\\'" if m[2] else ""), str(j.run_dir))
+    """train.py's command line for a job (a variant's run directory holds '=': quoted)."""
+    from bimanual import cli
     return [sys.executable, str(ROOT / "train.py"), *j.overrides, "progress=false",
-            f"hydra.run.dir='{quoted}'"]
+            cli.quote_value(f"hydra.run.dir={j.run_dir}")]
 
 
 def run(c: Campaign, slots: int, say=print) -> int:

@@ -170,3 +170,14 @@ def test_cfg_job_shows_the_budget():
     assert shown.returncode == 0, shown.stderr
     assert re.search(r"^budget: cpu$", shown.stdout, re.M)
     assert re.search(r"^  max_batches_per_epoch: 100$", shown.stdout, re.M)
+
+
+def test_a_path_holding_equals_is_quoted_for_hydra_and_other_arguments_are_kept():
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    path = "outputs/runs/bc/zero_noise/paper/demos200_seed0_scene=realistic/it's\\"
+    quoted = cli.quote_value(f"run={path}")
+    (parsed,) = OverridesParser.create().parse_overrides([quoted])
+    assert parsed.value() == path
+    for kept in ("algo=bc", "--multirun", "run='a=b'", "+x=1", "seed=0,1"):
+        assert cli.quote_value(kept) == kept
