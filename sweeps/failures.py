@@ -3,6 +3,7 @@ demos never showed it.
 
     python -m sweeps.failures outputs/runs/bc/zero_noise/paper/demos200_seed0 [--out f.json]
     python -m sweeps.failures <run dir> --eval 3     # evaluation 3 (eval.save_all_rollouts=true)
+    python -m sweeps.failures <run dir> --tail 1     # the demos' range: their 1-99 % values
 
 Reads a run's best evaluation (`best_rollouts.npz`: every step's observation and action;
 each rollout's success from `best.pt`, or from `results.json` in a record that ships
@@ -14,11 +15,14 @@ the observed one, without noise at zero noise):
 
 - `end_offset_mm`: |pin - hole| of each arm's pair at the last step, as (xy, z) in mm;
 - `closest_xy_mm`: the smallest xy offset the rollout reached (did it ever line up?);
-- `phase`: where it ended: `seated` (success), `aligned` (xy < 2 mm, the success band, but
-  not down: jammed or still pressing), `near` (xy < 20 mm: the insertion expert's range,
-  not lined up), `far` (never came near the pins: path following failed);
+- `phase`: where it ended: `seated` (success), `aligned` (xy inside the success test's band,
+  `task.success.tol_xy` of the run's config, 2 mm by default, but not down: jammed or still
+  pressing), `near` (xy inside `task.success.hover_pos_tol`, 20 mm, where the expert
+  switches to insertion: not lined up), `far` (never came near the pins: path following
+  failed);
 - `outside_demos`: the fraction of its steps with some feature outside the expert data's
-  0.1-99.9 % range, and the feature group most often outside (e.g. force);
+  range (its 0.1-99.9 % values; `--tail`), and the feature group most often outside (e.g.
+  force);
 - `action_change`: the mean |v_t - v_(t-1)| (m/s) of its commanded velocities between
   consecutive control steps, beside the demos' (`demos_action_change`): a policy whose
   action jumps from step to step (a search that lands in a different place each time) fails
@@ -26,8 +30,10 @@ the observed one, without noise at zero noise):
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +41,20 @@ import numpy as np
 ARM = 18
 GROUPS = {"rotation": slice(0, 6), "goal": slice(6, 9), "pin_hole": slice(9, 12),
           "force": slice(12, 15), "torque": slice(15, 18)}
-ALIGNED_MM, NEAR_MM = 2.0, 20.0  # the success test's xy band; the insertion expert's range
+
+
+@dataclass(frozen=True)
+class Bands:
+    """The xy offsets (mm) that name where a rollout ended: inside `aligned_mm` it is lined up
+    for the success test, inside `near_mm` the expert would be inserting."""
+
+    aligned_mm: float
+    near_mm: float
+
+    @classmethod
+    def of_run(cls, cfg) -> "Bands":
+        s = cfg.env.task.success
+        return cls(aligned_mm=1000.0 * float(s.tol_xy), near_mm=1000.0 * float(s.hover_pos_tol))
 
 
 def offsets_mm(obs: np.ndarray) -> np.ndarray:
@@ -44,12 +63,12 @@ def offsets_mm(obs: np.ndarray) -> np.ndarray:
     return 1000.0 * feat ** 3
 
 
-def phase(success: bool, end_xy_mm: float) -> str:
+def phase(success: bool, end_xy_mm: float, bands: Bands) -> str:
     if success:
         return "seated"
-    if end_xy_mm < ALIGNED_MM:
+    if end_xy_mm < bands.aligned_mm:
         return "aligned"
-    return "near" if end_xy_mm < NEAR_MM else "far"
+    return "near" if end_xy_mm < bands.near_mm else "far"
 
 
 def action_change(actions: np.ndarray, episode: np.ndarray) -> float:
@@ -63,10 +82,13 @@ def action_change(actions: np.ndarray, episode: np.ndarray) -> float:
 
 
 def analyse(obs: np.ndarray, actions: np.ndarray, rollout: np.ndarray, successes: list[bool],
-            expert: dict[str, np.ndarray]) -> dict:
+            expert: dict[str, np.ndarray], bands: Bands, tail_pct: float = 0.1) -> dict:
     """Per-rollout failure records and a summary (see the module docstring); `expert` holds the
-    expert data's `observation`, `action` and `episode`."""
-    lo, hi = np.percentile(expert["observation"], [0.1, 99.9], axis=0)
+    expert data's `observation`, `action` and `episode`, whose range leaves out `tail_pct` %
+    of its values on each side."""
+    if not 0.0 <= tail_pct < 50.0:
+        raise ValueError(f"tail_pct={tail_pct} must be in [0, 50) (percent left out on each side)")
+    lo, hi = np.percentile(expert["observation"], [tail_pct, 100.0 - tail_pct], axis=0)
     per = []
     for i, ok in enumerate(successes):
         mine = rollout == i
@@ -80,7 +102,7 @@ def analyse(obs: np.ndarray, actions: np.ndarray, rollout: np.ndarray, successes
         by_group = {g: float(outside.reshape(len(o), 2, ARM)[:, :, s].any(axis=(1, 2)).mean())
                     for g, s in GROUPS.items()}
         per.append({"rollout": i, "success": bool(ok), "steps": len(o),
-                    "phase": phase(bool(ok), end_xy),
+                    "phase": phase(bool(ok), end_xy, bands),
                     "end_offset_mm": [[round(float(x), 2), round(float(abs(off[-1, a, 2])), 2)]
                                       for a, x in enumerate(xy[-1])],
                     "closest_xy_mm": round(float(xy.max(axis=1).min()), 2),
@@ -93,12 +115,13 @@ def analyse(obs: np.ndarray, actions: np.ndarray, rollout: np.ndarray, successes
         vals = [r["outside_demos"] for r in per if r["success"] == success]
         return round(float(np.mean(vals)), 3) if vals else None
 
-    return {"rollouts": per, "phases": {p: phases.count(p) for p in ("seated", "aligned", "near", "far")},
+    return {"bands_mm": dataclasses.asdict(bands), "tail_pct": tail_pct, "rollouts": per,
+            "phases": {p: phases.count(p) for p in ("seated", "aligned", "near", "far")},
             "failed_outside_demos": mean_outside(False), "seated_outside_demos": mean_outside(True),
             "demos_action_change": action_change(expert["action"], expert["episode"])}
 
 
-def analyse_run(run_dir: Path, evaluation: int | None = None) -> dict:
+def analyse_run(run_dir: Path, evaluation: int | None = None, tail_pct: float = 0.1) -> dict:
     """A run's best evaluation so far (`best.pt` and `best_rollouts.npz`: a run still training
     can be read too), or its evaluation `evaluation` (`rollouts/eval<k>.npz`), against the
     expert data of its `config.yaml`."""
@@ -120,7 +143,8 @@ def analyse_run(run_dir: Path, evaluation: int | None = None) -> dict:
     expert = load_dataset(dataset_dir(cfg.data.root, cfg.env.name, "train", cfg.env.scene.variant),
                           n_episodes=int(cfg.demos), verify=False)
     out = analyse(samples["observation"], samples["action"], samples["rollout"], successes,
-                  {k: expert.data[k].numpy() for k in ("observation", "action", "episode")})
+                  {k: expert.data[k].numpy() for k in ("observation", "action", "episode")},
+                  Bands.of_run(cfg), tail_pct)
     return {"run": str(run_dir), "evaluation": "best" if evaluation is None else evaluation,
             "best_step" if evaluation is None else "step": step, **out}
 
@@ -134,7 +158,13 @@ def main(argv=None) -> None:
     p.add_argument("--eval", type=int, default=None, dest="evaluation",
                    help="this evaluation (0-based) instead of the best; needs a run trained "
                         "with eval.save_all_rollouts=true")
+    p.add_argument("--tail", type=float, default=0.1, metavar="PCT",
+                   help="percent of the expert data's values left out on each side of the range "
+                        "that `outside_demos` tests against (default 0.1: its 0.1-99.9 %% values)")
     args = p.parse_args(argv)
+    if not 0.0 <= args.tail < 50.0:
+        p.error(f"--tail {args.tail} must be in [0, 50): the percent of the demos' values left "
+                f"out on each side of their range")
     if args.evaluation is None:
         needs = ("config.yaml", "best_rollouts.npz")
         how = "that has evaluated once, with eval.save_best_rollouts=true"
@@ -149,7 +179,7 @@ def main(argv=None) -> None:
             print(f"error: {args.run / need} does not exist: give a run directory of train.py "
                   f"{how}", file=sys.stderr)
             sys.exit(2)
-    rec = analyse_run(args.run, args.evaluation)
+    rec = analyse_run(args.run, args.evaluation, args.tail)
     which = (f"best evaluation at step {rec['best_step']}" if args.evaluation is None
              else f"evaluation {args.evaluation} at step {rec['step']}")
     print(f"{rec['run']} ({which}): phases {rec['phases']}; "
