@@ -118,7 +118,8 @@ class _NamedLock:
         except Timeout as err:
             raise DatasetError(
                 f"waited {self.lock.timeout:.0f} s for {self.lock.lock_file}: another process is "
-                f"still generating this data. Wait for it, raise data.lock_timeout_s, or, if no "
+                f"still generating this data. Wait for it, raise the wait (data.lock_timeout_s; "
+                f"lock_timeout_s for python -m bimanual.demos), or, if no "
                 f"generation is running, delete {self.lock.lock_file}") from err
         return self
 

@@ -141,7 +141,7 @@ def _work(job: dict) -> dict:
 
 def ensure_dataset(cfg, split: str, n: int, root="data/datasets", originals="data/original",
                    seed: int = 0, workers: int = 2, lock_timeout_s: float = 3600.0,
-                   progress: bool = True) -> bool:
+                   progress: bool = True, max_attempts: int | None = None) -> bool:
     """Make sure the dataset of (level, split) exists; generate `n` episodes if it does not.
 
     Safe under concurrent jobs: the first takes the generation lock and builds, the others
@@ -152,29 +152,44 @@ def ensure_dataset(cfg, split: str, n: int, root="data/datasets", originals="dat
     with generation_lock(out, lock_timeout_s):
         if (out / "meta.json").exists():
             return False  # another job finished it while we waited
-        _build_dataset(cfg, split, n, root, originals, seed, workers, None, progress)
+        _build_dataset(cfg, split, n, root, originals, seed, workers, None, progress, max_attempts)
     return True
 
 
 def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data/original",
                   seed: int = 0, workers: int = 2, imported: list[OriginalDemo] | None = None,
-                  progress: bool = True, lock_timeout_s: float = 3600.0) -> dict:
+                  progress: bool = True, lock_timeout_s: float = 3600.0,
+                  max_attempts: int | None = None) -> dict:
     """Generate `n` successful expert episodes for one env and split; resumable.
 
     Finished episodes and original demos are kept as parts on disk, so a killed run started
     again continues where it stopped. Failed episodes are replaced by the next seeds (the set
-    stays a pure function of `seed`). Returns the summary (also saved beside the dataset).
+    stays a pure function of `seed`), up to `max_attempts` episodes in all (None: 10 n + 100,
+    enough for an expert that succeeds one time in ten). Returns the summary (also saved
+    beside the dataset).
     Holds the generation lock of the dataset folder while it works."""
     with generation_lock(dataset_dir(root, cfg.name, split, cfg.scene.variant), lock_timeout_s):
-        return _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress)
+        return _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress,
+                              max_attempts)
 
 
-def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress) -> dict:
+def attempt_limit(n: int, max_attempts: int | None) -> int:
+    """How many expert episodes a split may try for its `n` successes."""
+    if max_attempts is None:
+        return 10 * n + 100
+    if isinstance(max_attempts, bool) or not isinstance(max_attempts, int) or max_attempts < n:
+        raise ValueError(f"max_attempts={max_attempts!r} must be an integer >= the {n} episodes "
+                         f"asked for (or null: 10 n + 100)")
+    return max_attempts
+
+
+def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress,
+                   max_attempts) -> dict:
     from tqdm import tqdm
-
 
     if n <= 0:
         raise ValueError(f"n must be >= 1 (episodes to generate), got {n}")
+    limit = len(imported) if imported is not None else attempt_limit(n, max_attempts)
     out = dataset_dir(root, cfg.name, split, cfg.scene.variant)
     if out.exists():
         raise DatasetError(f"{out} already exists; load it, or delete it to regenerate")
@@ -211,7 +226,6 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
     try:
         while sum(r["success"] for r in results.values()) < n:
             missing = n - sum(r["success"] for r in results.values())
-            limit = len(imported) if imported is not None else 10 * n + 100
             batch = list(range(next_index, min(next_index + missing, limit)))
             if not batch:
                 break
@@ -228,7 +242,9 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
             pool.join()
     good = sorted(i for i, r in results.items() if r["success"])[:n]
     if len(good) < n:
-        raise DatasetError(f"only {len(good)} of {n} expert episodes succeeded; see the summary")
+        raise DatasetError(f"only {len(good)} of {n} expert episodes succeeded in {len(results)} "
+                           f"attempts (the expert fails too often here); allow more attempts with "
+                           f"max_attempts=<n> (data.max_attempts for train.py)")
     episodes = [dict(np.load(parts / f"episode_{i:05d}.npz")) for i in good]
     attempted = [results[i] for i in sorted(results)]
     rets = np.array([r["return"] for r in attempted if r["success"] or r["length"]])
@@ -273,7 +289,8 @@ def main(argv=None) -> None:
                 continue
             summary = build_dataset(env_cfg, split, int(n), cfg.root, cfg.originals, int(cfg.seed),
                                     int(cfg.workers), imported if split == "train" else None,
-                                    bool(cfg.progress))
+                                    bool(cfg.progress), float(cfg.lock_timeout_s),
+                                    cfg.max_attempts)
             print(json.dumps(summary, indent=1))
     except (DatasetError, ValueError, FileNotFoundError) as err:
         cli.fail(str(err))

@@ -158,6 +158,28 @@ def test_bad_original_demo_files(tmp_path):
         OriginalDemo(0, np.full((5, 14), np.nan), np.zeros(3), np.zeros(4), 0.3)
 
 
+def test_generation_gives_up_after_its_attempts_and_leaves_no_dataset(tmp_path, monkeypatch):
+    """An expert that keeps failing stops at `max_attempts` (10 n + 100 when unset) with an
+    error naming the setting, and no dataset folder is left behind."""
+    import bimanual.demos as demos
+
+    tried = []
+    monkeypatch.setattr(demos, "_worker_init", lambda cfg: None)
+    monkeypatch.setattr(demos, "_work", lambda job: tried.append(job["index"]) or dict(
+        index=job["index"], success=False, unstable=False, length=0, **{"return": 0.0}))
+    cfg = load_env_config("zero_noise")
+    with pytest.raises(DatasetError, match=r"only 0 of 2 expert episodes succeeded in 5 "
+                                           r"attempts.*max_attempts=<n>"):
+        build_dataset(cfg, "train", 2, tmp_path / "ds", tmp_path / "o", workers=1,
+                      progress=False, max_attempts=5)
+    assert tried == [0, 1, 2, 3, 4]
+    tried.clear()
+    with pytest.raises(DatasetError, match="in 120 attempts"):
+        build_dataset(cfg, "train", 2, tmp_path / "ds", tmp_path / "o", workers=1, progress=False)
+    assert len(tried) == 120
+    assert not (tmp_path / "ds" / "reference" / "zero_noise" / "train").exists()
+
+
 def test_pipeline_re_exports_the_record():
     """`bimanual.course` holds the record and its I/O; the pipeline hands the same objects on."""
     import bimanual.course
@@ -171,6 +193,7 @@ def test_pipeline_re_exports_the_record():
 @pytest.mark.parametrize("args,msg", [
     (["env=medium", "n=2"], "unknown env"),
     (["n=0"], "n must be >= 1"),
+    (["n=2", "max_attempts=1"], "max_attempts=1 must be an integer >= the 2 episodes"),
 ])
 def test_cli_bad_input_exits_nonzero(args, msg, tmp_path):
     r = subprocess.run([sys.executable, "-m", "bimanual.demos", *args, f"root={tmp_path}",

@@ -31,7 +31,8 @@ def ensure_split(cfg, env_cfg, split: str, n: int) -> None:
     log.info("dataset %s is missing: generating %d expert episodes (or waiting for the job "
              "that is)", folder, n)
     ensure_dataset(env_cfg, split, n, cfg.data.root, cfg.data.originals, seed=0,
-                   workers=int(cfg.data.workers), lock_timeout_s=float(cfg.data.lock_timeout_s))
+                   workers=int(cfg.data.workers), lock_timeout_s=float(cfg.data.lock_timeout_s),
+                   max_attempts=cfg.data.get("max_attempts"))  # absent in older runs' configs
 
 
 def load_expert_data(cfg, env_cfg):

@@ -28,7 +28,8 @@ INTEGER_KEYS = ("demos", "seed", "threads", "eval.num_evals", "eval.rollouts", "
 RESUMABLE_KEYS = ("threads", "logger", "progress", "device")
 # settings added after runs were already on disk, with the value that behaves as those runs
 # did: a saved config without them still matches when they have this value
-ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1, ("eval", "save_all_rollouts"): False}
+ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1, ("eval", "save_all_rollouts"): False,
+                  ("data", "max_attempts"): None}
 
 
 def check_device_name(name: str) -> None:
@@ -73,6 +74,12 @@ def check_config(cfg: DictConfig) -> AlgoConfig:
         raise ConfigError(f"precision={cfg.precision!r}; valid: {', '.join(PRECISIONS)}")
     if cfg.threads < 1:
         raise ConfigError(f"threads={cfg.threads} must be >= 1")
+    attempts = cfg.data.get("max_attempts")
+    generated = max(int(cfg.demos), int(cfg.data.generate_n), int(cfg.data.generate_n_val))
+    if attempts is not None and (isinstance(attempts, bool) or not isinstance(attempts, int)
+                                 or attempts < generated):
+        raise ConfigError(f"data.max_attempts={attempts!r} must be null (10 n + 100) or an integer "
+                          f">= the {generated} episodes a missing split generates")
     check_device_name(str(cfg.device))
     return algo
 

@@ -10,3 +10,5 @@ root: data/datasets
 originals: data/original
 import_path: null  # .npz of original demos recorded elsewhere (see bimanual/demos.py)
 progress: true
+lock_timeout_s: 7200  # how long to wait for another job generating the same dataset
+max_attempts: null   # expert episodes tried per split for its n successes; null: 10 n + 100

@@ -31,6 +31,7 @@ data:
   generate_n_val: 50   # validation episodes to generate when eval.starts=val or eval.validation needs them
   workers: 2
   lock_timeout_s: 7200 # how long a job waits for another one generating the same dataset
+  max_attempts: null   # expert episodes a generated split may try for its successes; null: 10 n + 100
 
 eval:
   num_evals: 10        # evenly spaced over training
