@@ -43,6 +43,7 @@ def test_normalizer_standardises_expert_data():
     n = Normalizer(36, "expertdata").fit(x)
     y = n(x)
     assert torch.allclose(y.mean(0), torch.zeros(36), atol=1e-5)
+    assert torch.allclose(y.std(0), torch.ones(36), atol=1e-2)
     assert torch.allclose(Normalizer(36, "none").fit(x)(x), x)
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from bimanual.config import load_env_config
 from bimanual.dataset import DatasetError, dataset_dir, generation_lock, load_dataset
 from bimanual.demos import ensure_dataset
 
@@ -20,11 +21,13 @@ ROOT = Path(__file__).resolve().parents[1]
 ENSURE = """
 import json, sys
 from bimanual.config import load_env_config
+from bimanual.dataset import dataset_dir, load_dataset
 from bimanual.demos import ensure_dataset
 cfg = load_env_config("zero_noise")
 made = ensure_dataset(cfg, "train", 1, sys.argv[1], sys.argv[2], workers=1, progress=False,
                       lock_timeout_s=float(sys.argv[3]))
-print(json.dumps({"generated": made}))
+seen = load_dataset(dataset_dir(sys.argv[1], cfg.name, "train", cfg.scene.variant)).identity()
+print(json.dumps({"generated": made, "checksum": seen["checksum"]}))
 """
 HOLD = """
 import sys, time
@@ -49,12 +52,16 @@ def test_two_processes_on_one_missing_dataset_both_succeed_with_identical_data(t
     procs = [_python(ENSURE, root, orig, 300, wait=False) for _ in range(2)]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
-    made = sorted(json.loads(o.strip().splitlines()[-1])["generated"] for o, _ in outs)
-    assert made == [False, True]  # exactly one generated, the other waited and loaded
+    said = [json.loads(o.strip().splitlines()[-1]) for o, _ in outs]
+    assert sorted(s["generated"] for s in said) == [False, True]  # one generated, one waited
+    # both loaded the same files, and those are what one process alone makes
+    alone = tmp_path / "alone"
+    ensure_dataset(load_env_config("zero_noise"), "train", 1, alone, tmp_path / "orig_alone",
+                   workers=1, progress=False)
     folder = dataset_dir(root, "zero_noise", "train", "reference")
-    data = load_dataset(folder).data
-    again = load_dataset(folder).data
-    assert torch.equal(data["action"], again["action"])
+    by_itself = load_dataset(dataset_dir(alone, "zero_noise", "train", "reference"))
+    assert said[0]["checksum"] == said[1]["checksum"] == by_itself.identity()["checksum"]
+    assert torch.equal(load_dataset(folder).data["action"], by_itself.data["action"])
     assert not list(folder.parent.glob(".train.parts-*"))  # no leftovers
     assert (orig / json.loads((folder / "meta.json").read_text())["demo_fingerprint"]
             / "train.npz").exists()
@@ -65,7 +72,6 @@ def test_a_live_holder_times_out_with_a_message_naming_the_lock(tmp_path):
     holder = _python(HOLD, folder, wait=False)
     try:
         assert holder.stdout.readline().strip() == "held"
-        from bimanual.config import load_env_config
         with pytest.raises(DatasetError, match=r"\.train\.lock"):
             ensure_dataset(load_env_config("zero_noise"), "train", 1, tmp_path / "ds",
                            tmp_path / "orig", workers=1, progress=False, lock_timeout_s=0.5)

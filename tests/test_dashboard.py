@@ -101,8 +101,17 @@ def test_runs_record_scalars_and_their_hparams(logged):
     tags = set(acc.Tags()["scalars"])
     assert {"train/loss", "eval/return_mean", "eval/success_rate", "eval/return_se",
             "eval/env_steps", "eval/wall_s", "hparam/best_return", "hparam/best_success"} <= tags
+    from omegaconf import OmegaConf
+    from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData
+
     plugin = acc.PluginTagToContent("hparams")  # the HParams table's record of this run
-    assert plugin, "no HParams record"
+    start = HParamsPluginData.FromString(plugin["_hparams_/session_start_info"])
+    hp = start.session_start_info.hparams
+    cfg = OmegaConf.load(folder.parents[1] / "config.yaml")  # the run's own settings
+    assert hp["algo"].string_value == "bc" and hp["env"].string_value == "zero_noise"
+    assert hp["seed"].number_value == cfg.seed == 0 and hp["demos"].number_value == cfg.demos
+    assert hp["algo.lr"].number_value == pytest.approx(cfg.algo.lr)
+    assert hp["algo.batch_size"].number_value == cfg.algo.batch_size
 
 
 def test_missing_server_program_is_a_clear_error(tmp_path):

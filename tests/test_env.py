@@ -115,7 +115,7 @@ def test_all_zero_rotation_maps_to_identity_and_is_counted(env):
 
 
 def test_unknown_noise_level_names_the_valid_ones():
-    with pytest.raises(ValueError, match="zero_noise.*|.*high_noise"):
+    with pytest.raises(ValueError, match="high_noise, low_noise, zero_noise"):
         make_env("medium_noise")
 
 

@@ -71,10 +71,14 @@ def test_any_evaluation_of_a_run_that_kept_them_all(smoke_data, tmp_path, capsys
                 copy_smoke_data(smoke_data, tmp_path / "data"))
     assert got.returncode == 0, got.stderr
     assert sorted(p.name for p in (run / "rollouts").iterdir()) == ["eval0.npz", "eval1.npz"]
-    with np.load(run / "rollouts" / "eval1.npz") as z, np.load(run / "best_rollouts.npz") as b:
+    best = json.loads((run / "results.json").read_text())["best"]["eval_index"]
+    with (np.load(run / "rollouts" / f"eval{best}.npz") as z,
+          np.load(run / "best_rollouts.npz") as b,
+          np.load(run / "rollouts" / f"eval{1 - best}.npz") as other):
         assert len(z["successes"]) == 2 and z["observation"].shape[1] == 36
-        if int(b["step"]) == int(z["step"]):  # the best is the last: the same rollouts
-            assert np.array_equal(z["observation"], b["observation"])
+        assert int(b["step"]) == int(z["step"])  # the best evaluation's file holds its rollouts
+        assert np.array_equal(z["observation"], b["observation"])
+        assert not np.array_equal(other["observation"], z["observation"])
     failures.main([str(run), "--eval", "1", "--out", str(tmp_path / "f.json")])
     out = capsys.readouterr().out
     assert "evaluation 1 at step 200" in out and "action change" in out

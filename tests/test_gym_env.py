@@ -4,14 +4,13 @@ import subprocess
 import sys
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
 
-gym = pytest.importorskip("gymnasium")
-
-from bimanual import GYM_ID, make_env  # noqa: E402
+from bimanual import GYM_ID, make_env
 from bimanual.gym_env import QuadInsertEnv, observation_bounds  # noqa: E402
 from bimanual.lerobot import OBS_NAMES  # noqa: E402
 from helpers import ROOT  # noqa: E402

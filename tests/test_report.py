@@ -193,7 +193,9 @@ def test_bootstrap_percentile_cis():
     lo, hi = metrics.bootstrap_ci([0.0, 1.0], 4000, 0, level=0.4)  # 30%-70%: the middle mass
     assert lo == hi == 0.5
     assert all(math.isnan(v) for v in metrics.bootstrap_ci([1.0], 100, 0))
+    # the seed fixes the resamples: the same seed gives the same interval, another seed another
     assert metrics.bootstrap_ci([1.0, 2.0, 7.0], 300, 3) == metrics.bootstrap_ci([1.0, 2.0, 7.0], 300, 3)
+    assert len({metrics.bootstrap_ci([1.0, 2.0, 7.0, 4.0, 9.0], 50, s) for s in range(4)}) > 1
 
 
 def test_spider_metrics():

@@ -76,7 +76,7 @@ def test_divergence_is_charged_the_worst_reward_up_to_the_horizon(demos):
 def test_evaluation_counts_invalid_rotations(demos):
     _, ev = _evaluate(demos, 5, lambda e: HoldPolicy(e, action=np.zeros(18)))
     assert ev["invalid_rotations"] == 2 * 2 * 5  # 2 arms x 2 rollouts x 5 steps
-    assert ev["singular_steps"] >= 0 and ev["unstable_episodes"] == 0
+    assert ev["singular_steps"] == 0 and ev["unstable_episodes"] == 0  # held arms are far from singular
 
 
 @pytest.mark.slow

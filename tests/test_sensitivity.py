@@ -155,6 +155,7 @@ def test_each_algorithm_design_row(algo):
         assert cfg.hydra.sweeper.params["sensitivity.row"] == ",".join(map(str, range(n)))
     assert (cfg.demos, cfg.seed, cfg.env.name) == (200, 0, "zero_noise")
     rows, _ = covering.design(k)
+    expected = pairs(algo)  # each setting's (level 0, level 1), checked by hand above
     for row in (0, n - 1):
         cfg = composed(algo, f"sensitivity.row={row}")
         centre = dict(cfg.algo)
@@ -166,6 +167,7 @@ def test_each_algorithm_design_row(algo):
         for key, value in rec["values"].items():
             name = key.removeprefix("algo.")
             assert cfg.algo[name] == value and rec["centre"][key] == centre[name]
+            assert value == expected[name][rec["levels"][key]]  # the row's level picks it
         json.dumps(rec)  # JSON-able as it is
 
 

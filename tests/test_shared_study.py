@@ -113,8 +113,6 @@ def pg():
     if bindir is None:
         pytest.skip("PostgreSQL server binaries (initdb, pg_ctl) not found: apt-get install "
                     "postgresql (.ci/run does)")
-    pytest.importorskip("psycopg", reason="the PostgreSQL driver psycopg 3 is a dependency "
-                                          "(pip install -e .)")
     server = Server(bindir)
     try:
         server.start()

@@ -163,8 +163,11 @@ def test_parallel_sweep_from_a_fresh_checkout(tmp_path):
     r = train(["-m", "algo=bc,dagger", "hydra/launcher=parallel", "data.workers=2",
                f"hydra.sweep.dir={tmp_path}/sweep"], fresh)
     assert r.returncode == 0, r.stdout + r.stderr
-    runs = sorted((tmp_path / "sweep").rglob("results.json"))
-    assert sorted(json.loads(p.read_text())["algorithm"] for p in runs) == ["bc", "dagger"]
+    runs = [json.loads(p.read_text()) for p in sorted((tmp_path / "sweep").rglob("results.json"))]
+    assert sorted(r["algorithm"] for r in runs) == ["bc", "dagger"]
+    assert runs[0]["dataset_identity"] == runs[1]["dataset_identity"]  # one dataset, made once
+    level = fresh / "ds" / "reference" / "zero_noise"
+    assert not list(level.glob(".*.parts-*"))  # the generator's parts are gone
 
 
 @pytest.mark.slow
