@@ -250,10 +250,20 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
         page.grid(grid)
         md = tdir / f"evaluations_{b}.md"
         md.write_text(tables.captioned_markdown(grid))
-        flat = [dict({k: v for k, v in r.items() if k != "successes"}, eval_index=k + 1,
-                     success_pct=v) for r in per_eval for k, v in enumerate(r["successes"])]
+        per_run = ("successes", "returns", "velocity_errors", "velocity_baselines")
+        flat = [dict({k: v for k, v in r.items() if k not in per_run}, eval_index=k + 1,
+                     success_pct=r["successes"][k], return_mean=r["returns"][k],
+                     velocity_error=r["velocity_errors"][k],
+                     velocity_baseline=r["velocity_baselines"][k])
+                for r in per_eval for k in range(len(r["successes"]))]
         page.links([tables.write_csv(tdir / f"evaluations_{b}.csv", flat), md])
         echo += [grid.caption, grid.markdown()]
+        learning = tables.learning_grid(per_eval, budget)
+        page.heading("Learning at every evaluation: return and held-out error", 3)
+        page.grid(learning)
+        md = tdir / f"learning_{b}.md"
+        md.write_text(tables.captioned_markdown(learning))
+        page.links([md])
 
     sens = tables.sensitivity_table(runs, s)
     if sens:

@@ -627,20 +627,33 @@ def evaluation_rows(runs: list[Run]) -> list[dict]:
                     key=lambda r: (series_sort_key((r.algorithm, r.variant)), env_sort_key(r.env),
                                    r.demos, r.seed)):
         succ = [100.0 * float(e["success_rate"]) for e in r.evaluations]
+        held_out = [e.get("validation") or {} for e in r.evaluations]
         out.append(dict(algorithm=r.algorithm, variant=r.variant, env=r.env, demos=r.demos,
                         seed=r.seed, successes=succ, mean_success=float(np.mean(succ)),
                         best_eval=r.best_index + 1, best_success=succ[r.best_index],
                         best_return=float(r.best["return_mean"]),
-                        train_min=float(r.train_wall_s) / 60.0))
+                        train_min=float(r.train_wall_s) / 60.0,
+                        returns=[float(e["return_mean"]) for e in r.evaluations],
+                        velocity_errors=[v.get("val/pos_err", math.nan) for v in held_out],
+                        velocity_baselines=[v.get("val/baseline_pos_err", math.nan)
+                                            for v in held_out]))
     return out
+
+
+RUN_HEADER = ["Alg.", "variant", "env", "N.T.", "seed"]
+
+
+def _run_columns(r: dict) -> list[str]:
+    """The cells that name a run in the per-run tables (RUN_HEADER)."""
+    return [ALGO_NAMES.get(r["algorithm"], r["algorithm"]), r["variant"] or "-", r["env"],
+            str(r["demos"]), str(r["seed"])]
 
 
 def evaluation_grid(rows: list[dict], budget: str) -> "Grid":
     n = max(len(r["successes"]) for r in rows)
-    header = (["Alg.", "variant", "env", "N.T.", "seed"] + [f"eval {k + 1}" for k in range(n)]
+    header = (RUN_HEADER + [f"eval {k + 1}" for k in range(n)]
               + ["mean", "best (by return)", "best return", "train min"])
-    body = [[ALGO_NAMES.get(r["algorithm"], r["algorithm"]), r["variant"] or "-", r["env"],
-             str(r["demos"]), str(r["seed"])]
+    body = [_run_columns(r)
             + [f"{v:.0f}" for v in r["successes"]] + [""] * (n - len(r["successes"]))
             + [f"{r['mean_success']:.0f}", f"{r['best_success']:.0f} (eval {r['best_eval']})",
                f"{r['best_return']:.2f}", f"{r['train_min']:.1f}" if r["train_min"] > 0 else "n/a"]
@@ -649,6 +662,26 @@ def evaluation_grid(rows: list[dict], budget: str) -> "Grid":
                               f"over the evaluations and at the best evaluation by mean return "
                               f"(what the tables report), that evaluation's mean return and "
                               f"the run's training wall time in minutes, budget={budget}.")
+
+
+def learning_grid(rows: list[dict], budget: str) -> "Grid":
+    """Learning where success does not show it: every evaluation's mean return, and the
+    held-out velocity error at the first and last evaluation beside the mean-action baseline."""
+    n = max(len(r["returns"]) for r in rows)
+
+    def error(v: float) -> str:
+        return "n/a" if not math.isfinite(v) else f"{v:.2f}"
+
+    body = [_run_columns(r) + [str(round(v)) for v in r["returns"]] + [""] * (n - len(r["returns"]))
+            + [error(r["velocity_errors"][0]), error(r["velocity_errors"][-1]),
+               error(r["velocity_baselines"][-1])]
+            for r in rows]
+    header = (RUN_HEADER + [f"eval {k + 1}" for k in range(n)]
+              + ["held-out vel. err. first", "last", "mean-action baseline"])
+    return Grid(header, body, f"Mean return at every evaluation of every training run, and the "
+                              f"held-out velocity error (m/s; validation split) at its first and "
+                              f"last evaluation beside the mean-action predictor's, "
+                              f"budget={budget}.")
 
 
 def captioned_markdown(grid: "Grid") -> str:

@@ -444,18 +444,23 @@ def test_the_readmes_results_table_is_the_reports():
 
 
 def test_every_evaluation_table_in_the_docs_is_the_reports():
-    """docs/results.md's per-run tables (one per budget) are generated blocks too."""
-    from sweeps.report_tables import captioned_markdown, evaluation_grid, evaluation_rows
+    """docs/results.md's per-run tables (success and learning, per budget) are generated
+    blocks too."""
+    from sweeps.report_tables import captioned_markdown, evaluation_grid, evaluation_rows, learning_grid
 
     runs = find_runs([ROOT / "results"]).runs
+    grids = {"evaluations": evaluation_grid, "learning": learning_grid}
     blocks = {k: v for page in ("README.md", *(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md")))
-              for k, v in committed_blocks(page).items() if k.startswith("tables/evaluations_")}
-    assert {"tables/evaluations_cpu.md", "tables/evaluations_paper.md"} <= set(blocks)
+              for k, v in committed_blocks(page).items()
+              if k.removeprefix("tables/").split("_")[0] in grids}
+    assert {"tables/evaluations_cpu.md", "tables/evaluations_paper.md",
+            "tables/learning_cpu.md"} <= set(blocks)
     for name, text in blocks.items():
-        budget = name.removeprefix("tables/evaluations_").removesuffix(".md")
-        table = captioned_markdown(evaluation_grid(evaluation_rows([r for r in runs if r.budget == budget]), budget))
-        assert text == table, (f"the {name} block in the docs is stale: regenerate it with "
-                               f"`python -m sweeps.report runs=results docs=[README.md,docs/results.md]`")
+        kind, budget = name.removeprefix("tables/").removesuffix(".md").split("_", 1)
+        rows = evaluation_rows([r for r in runs if r.budget == budget])
+        assert text == captioned_markdown(grids[kind](rows, budget)), (
+            f"the {name} block in the docs is stale: regenerate it with "
+            f"`python -m sweeps.report runs=results docs=[README.md,docs/results.md]`")
 
 
 def test_docs_blocks_are_refilled_from_the_report_and_a_bad_one_changes_nothing(tmp_path):
