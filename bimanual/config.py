@@ -311,6 +311,17 @@ CONF_ROOT = REPO_DIR / "conf"  # one folder per entry point: train/, evaluate/, 
 CONF_DIR = CONF_ROOT / "train"  # train.py's config groups (env, algo, budget, ...)
 
 
+def attempt_limit(n: int, max_attempts: int | None) -> int:
+    """How many expert episodes a generated split may try for its `n` successes (a
+    dataset-generation setting, checked here so that train.py checks it before it starts)."""
+    if max_attempts is None:
+        return 10 * n + 100
+    if isinstance(max_attempts, bool) or not isinstance(max_attempts, int) or max_attempts < n:
+        raise ValueError(f"max_attempts={max_attempts!r} must be an integer >= the {n} episodes "
+                         f"asked for (or null: 10 n + 100)")
+    return max_attempts
+
+
 def env_levels() -> list[str]:
     """The selectable environments: every `conf/train/env/*.yaml`."""
     return sorted(p.stem for p in (CONF_DIR / "env").glob("*.yaml"))

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from bimanual import seeding
-from bimanual.config import CONF_ROOT, REPO_DIR, load_env_config
+from bimanual.config import CONF_ROOT, REPO_DIR, attempt_limit, load_env_config
 from bimanual.course import OriginalDemo, load_demos, save_demos  # also re-exported
 from bimanual.dataset import DatasetError, code_version, dataset_dir, generation_lock, write_dataset
 from bimanual.expert import PathInsertionExpert, PickupFailed, WaypointExpert, expert_episode
@@ -171,16 +171,6 @@ def build_dataset(cfg, split: str, n: int, root="data/datasets", originals="data
     with generation_lock(dataset_dir(root, cfg.name, split, cfg.scene.variant), lock_timeout_s):
         return _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress,
                               max_attempts)
-
-
-def attempt_limit(n: int, max_attempts: int | None) -> int:
-    """How many expert episodes a split may try for its `n` successes."""
-    if max_attempts is None:
-        return 10 * n + 100
-    if isinstance(max_attempts, bool) or not isinstance(max_attempts, int) or max_attempts < n:
-        raise ValueError(f"max_attempts={max_attempts!r} must be an integer >= the {n} episodes "
-                         f"asked for (or null: 10 n + 100)")
-    return max_attempts
 
 
 def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, progress,

@@ -61,7 +61,7 @@ def test_other_entry_points_configs_are_outside_train_search_path():
     ("eval.rollout=3", "did you mean eval.rollouts?"),
     ("demos=0", "demos=0 must be >= 1"),
     ("seed=x", "seed='x' must be an integer"),
-    ("data.max_attempts=199", "data.max_attempts=199 must be null (10 n + 100) or an integer >= the 200"),
+    ("data.max_attempts=199", "data.max_attempts=199 must be an integer >= the 200 episodes"),
 ])
 def test_a_bad_setting_is_one_line_with_the_closest_key(override, message, capsys):
     import train

@@ -13,6 +13,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from algorithms.config import AlgoConfig, typed_config
+from bimanual.config import attempt_limit
 
 
 class ConfigError(ValueError):
@@ -74,12 +75,11 @@ def check_config(cfg: DictConfig) -> AlgoConfig:
         raise ConfigError(f"precision={cfg.precision!r}; valid: {', '.join(PRECISIONS)}")
     if cfg.threads < 1:
         raise ConfigError(f"threads={cfg.threads} must be >= 1")
-    attempts = cfg.data.get("max_attempts")
-    generated = max(int(cfg.demos), int(cfg.data.generate_n), int(cfg.data.generate_n_val))
-    if attempts is not None and (isinstance(attempts, bool) or not isinstance(attempts, int)
-                                 or attempts < generated):
-        raise ConfigError(f"data.max_attempts={attempts!r} must be null (10 n + 100) or an integer "
-                          f">= the {generated} episodes a missing split generates")
+    try:
+        attempt_limit(max(int(cfg.demos), int(cfg.data.generate_n), int(cfg.data.generate_n_val)),
+                      cfg.data.get("max_attempts"))
+    except ValueError as err:
+        raise ConfigError(f"data.{err}") from err
     check_device_name(str(cfg.device))
     return algo
 
