@@ -71,6 +71,7 @@ bench: $(STAMP)
 	$(BIN)/python -m algorithms.bench --draws --out outputs/bench/draws.json
 	$(BIN)/python -m algorithms.collection_bench --out outputs/bench/collection.json
 	$(BIN)/python -m bimanual.startup_bench --out outputs/bench/startup.json
+	$(BIN)/python -m algorithms.numerics_bench --out outputs/bench/numerics.json
 
 # the six algorithms on one GPU: training fp32/bf16, determinism, cross-device acting, resume,
 # throughput and a paper-run projection (outputs/bench/gpu.json); without CUDA it says so

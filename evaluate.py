@@ -16,6 +16,8 @@ min(N, stored) and adds others. The result goes to
 """
 from __future__ import annotations
 
+import bimanual  # noqa: F401  (first: pins the CPU numerics before numpy and torch load)
+
 from pathlib import Path
 
 # light imports only: `--help` and a bad setting answer before torch or MuJoCo load
@@ -79,9 +81,13 @@ def evaluate(cfg: DictConfig) -> dict:
     result["device_record"] = device_record(device)
     if same:
         result["compared_rollouts"] = kept
-        result["reproduces_stored"] = (ev["returns"][:kept] == stored_returns[:kept]
-                                       and ev["lengths"][:kept] == stored_lengths[:kept])
-        if not result["reproduces_stored"]:
+        differing = [i for i in range(kept) if ev["returns"][i] != stored_returns[i]
+                     or ev["lengths"][i] != stored_lengths[i]]
+        result["reproduces_stored"] = not differing
+        result["differing_rollouts"] = differing
+        if differing:
+            result["largest_return_difference"] = max(
+                abs(ev["returns"][i] - stored_returns[i]) for i in differing)
             result["why_not"] = why_not(stored, result["code"], result["device_record"])
     name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts}_r{rollouts}_s{seed}"
     out = run_dir / "eval" / f"{name}.json"
@@ -89,8 +95,10 @@ def evaluate(cfg: DictConfig) -> dict:
     write_json_atomic(out, result)
     print(f"{out}: return {ev['return_mean']:.2f} +- {ev['return_se']:.2f}, success "
           f"{100 * ev['success_rate']:.0f}%" + (
-              f", reproduces the stored evaluation's first {kept} rollouts: "
-              f"{result['reproduces_stored']}" if same else "")
+              f", the stored evaluation's first {kept} rollouts: " + (
+                  "bit-identical" if result["reproduces_stored"] else
+                  f"not bit-identical ({len(result['differing_rollouts'])} differ, return by "
+                  f"up to {result['largest_return_difference']:.3g})") if same else "")
           + "".join(f"\n  (why not: {w})" for w in result.get("why_not", [])))
     return result
 

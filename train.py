@@ -20,6 +20,8 @@ checkpoint; a finished one is never overwritten. The Hydra main returns the best
 """
 from __future__ import annotations
 
+import bimanual  # noqa: F401  (first: pins the CPU numerics before numpy and torch load)
+
 import json
 import logging
 import multiprocessing as mp
@@ -37,7 +39,7 @@ from omegaconf import DictConfig, OmegaConf
 from algorithms.common.run_settings import (ConfigError, RunBusy, check_config, check_resumable,
                                             run_folder_lock)
 from algorithms.config import learns_from_demos
-from bimanual import cli
+from bimanual import cli, cpu_numerics
 from bimanual.config import CONF_DIR, validate_env_config
 from sweeps import sensitivity
 
@@ -111,6 +113,7 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     if device.type == "cpu":
         torch.set_num_threads(int(cfg.threads))
     numerics = configure(device, str(cfg.precision))
+    cpu_numerics.warn_if_unpinned("this run")  # the record says so too (code.numerics)
     computed_on = device_record(device)
     seed = int(cfg.seed)
     np.random.seed(seeding.torch_seed(seed, Purpose.NETWORK_INIT) % 2**32)

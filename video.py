@@ -15,6 +15,8 @@ error naming the missing file, and nothing is written. The scripted pick-up vide
 """
 from __future__ import annotations
 
+import bimanual  # noqa: F401  (first: pins the CPU numerics before numpy and torch load)
+
 from pathlib import Path
 
 # light imports only: `--help` and a bad setting answer before torch or MuJoCo load

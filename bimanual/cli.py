@@ -1,7 +1,7 @@
 """What every command-line entry point does the same way.
 
-* `setup_process()` runs once, before MuJoCo, torch or OpenGL is imported: rendering is
-  headless (EGL) unless `MUJOCO_GL` says otherwise, wandb stays offline, and third-party
+* `setup_process()` runs once, before numpy, MuJoCo, torch or OpenGL is imported: the CPU
+  numerics are pinned (`bimanual.cpu_numerics`), rendering is headless (EGL) unless `MUJOCO_GL` says otherwise, wandb stays offline, and third-party
   loggers keep their start-up chatter to themselves.
 * `hydra_entry(config_dir, ...)` turns a Hydra task function into a command: `-h/--help` prints
   the entry point's own help (its examples, its choices and its settings, from its docstring
@@ -26,7 +26,11 @@ QUIET_LOGGERS = ("OpenGL", "OpenGL.acceleratesupport", "absl", "matplotlib", "PI
 
 
 def setup_process() -> None:
-    """Headless rendering, offline wandb, quiet third-party logging."""
+    """Pinned CPU numerics (`bimanual.cpu_numerics`), headless rendering, offline wandb, quiet
+    third-party logging."""
+    from bimanual import cpu_numerics
+
+    cpu_numerics.pin()
     os.environ.setdefault("MUJOCO_GL", "egl")
     if os.environ["MUJOCO_GL"] == "egl":
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")

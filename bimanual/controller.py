@@ -14,8 +14,8 @@ factorisation of the full inertia (the 13 joints plus the light finger slides co
 them). Runs once per control step; the torques are held for the substeps.
 
 Batched: per simulation only MuJoCo's own calls run (flange Jacobians, M^-1 J^T, M qd, bias);
-the algebra above runs once for the whole batch (numpy's stacked matmul and LAPACK), so a
-batch of n costs far less than n controllers. A single `Simulation` is a batch of one, and
+the algebra above runs once for the whole batch (`bimanual.linalg`: the same arithmetic on
+every CPU, no BLAS), so a batch of n costs far less than n controllers. A single `Simulation` is a batch of one, and
 then targets and errors may be given without the batch axis.
 """
 from __future__ import annotations
@@ -24,6 +24,7 @@ from bimanual import native  # noqa: F401  (first: torch before MuJoCo's rendere
 import mujoco
 import numpy as np
 
+from bimanual import linalg
 from bimanual.config import ControllerConfig
 from bimanual.rotations import quat_conj, quat_mul
 from bimanual.sim import Simulation
@@ -32,7 +33,7 @@ from bimanual.sim import Simulation
 def quat_error_rotvec(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (..., 3) of error quaternions, the shortest way (MuJoCo's quat2Vel)."""
     v = q[..., 1:]
-    s = np.sqrt(np.vecdot(v, v))
+    s = linalg.norm(v)
     angle = 2.0 * np.arctan2(s, q[..., 0])
     angle = np.where(angle > np.pi, angle - 2.0 * np.pi, angle)
     return v * np.where(s > 0, angle / np.maximum(s, 1e-300), 0.0)[..., None]
@@ -71,7 +72,7 @@ class OperationalSpaceController:
     def saturate(self, pos_err: np.ndarray, rot_err: np.ndarray) -> np.ndarray:
         """(k, 12) [pos, rot] per arm from (k, 2, 3) errors, each clipped to its maximum norm."""
         e = np.stack([pos_err, rot_err], axis=2)  # (k, arm, pos/rot, xyz)
-        norm = np.sqrt(np.vecdot(e, e))
+        norm = linalg.norm(e)
         e *= np.minimum(1.0, self._max_err / np.maximum(norm, 1e-300))[..., None]
         return e.reshape(len(e), 12)
 
@@ -132,9 +133,9 @@ class OperationalSpaceController:
         u_null[:, dofs] = -cfg.nullspace_damping * mqd
         if wrench is None:
             wrench = np.stack([self.sims[i].wrench_world().reshape(12) for i in rows])
-        f = self._gain * err + cfg.admittance_gain * wrench + (X @ u_null[..., None])[..., 0]
-        y = self._solve_lambda(J @ X.transpose(0, 2, 1), f)
-        full = u_null - (J.transpose(0, 2, 1) @ y[..., None])[..., 0] + self._bias[sel]
+        f = self._gain * err + cfg.admittance_gain * wrench + linalg.matvec(X, u_null)
+        y = self._solve_lambda(linalg.matmul(J, X.transpose(0, 2, 1)), f)
+        full = u_null - linalg.matvec(J.transpose(0, 2, 1), y) + self._bias[sel]
         tau = full[:, dofs] - self._damp * mqd
         if write:
             for k, i in enumerate(rows):
@@ -143,9 +144,8 @@ class OperationalSpaceController:
 
     def _solve_lambda(self, A: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Lambda f = (J M^-1 J^T)^+ f for a stack (k, 12, 12), (k, 12): MuJoCo's Cholesky per
-        matrix (a few microseconds each, cheaper than LAPACK's batched call at these sizes);
-        a pivot below singular_eps marks a (near) singular configuration, which takes the
-        eigen pseudo-inverse instead."""
+        matrix (a few microseconds each); a pivot below singular_eps marks a (near) singular
+        configuration, which takes the eigen pseudo-inverse instead (`linalg.eigh`: rare)."""
         eps = self.cfg.singular_eps
         y = np.empty_like(f)
         for k in range(len(A)):
@@ -154,8 +154,8 @@ class OperationalSpaceController:
                 mujoco.mju_cholSolve(y[k], factor, f[k])
                 continue
             self.singular_steps += 1
-            w, v = np.linalg.eigh(0.5 * (A[k] + A[k].T))
+            w, v = linalg.eigh(0.5 * (A[k] + A[k].T))
             inv_w = np.where(w > eps, 1.0 / np.maximum(w, eps), 0.0)
-            y[k] = (v * inv_w) @ (v.T @ f[k])
+            y[k] = linalg.matvec(v * inv_w, linalg.matvec(v.T, f[k]))
         return y
 

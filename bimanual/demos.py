@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bimanual import seeding
+from bimanual import cpu_numerics, seeding
 from bimanual.config import CONF_ROOT, REPO_DIR, attempt_limit, load_env_config
 from bimanual.course import OriginalDemo, load_demos, save_demos  # also re-exported
 from bimanual.dataset import DatasetError, code_version, dataset_dir, generation_lock, write_dataset
@@ -111,7 +111,8 @@ def _worker_init(cfg) -> None:
     sim = Simulation(cfg.scene)
     task = QuadInsert(sim, cfg, np.random.default_rng(0))
     _WORKER.update(cfg=cfg, sim=sim, waypoint=WaypointExpert(sim, cfg), task=task,
-                   expert=PathInsertionExpert(task))
+                   expert=PathInsertionExpert(task),
+                   numerics_problems=cpu_numerics.state()["problems"])
 
 
 def _work(job: dict) -> dict:
@@ -129,14 +130,24 @@ def _work(job: dict) -> dict:
             save_demos([demo], demo_path)
     except PickupFailed as err:
         return dict(index=job["index"], success=False, failed_pickup=str(err), length=0,
-                    **{"return": float("nan")})
+                    numerics_problems=_WORKER["numerics_problems"], **{"return": float("nan")})
     rng = np.random.default_rng(job["episode_seed"])
     task.rng = task.noise.rng = rng
     ep = expert_episode(task, _WORKER["expert"], demo, cfg.task.eval_horizon)
     with atomic_write(job["episode_path"]) as tmp:
         np.savez(tmp, **{k: v for k, v in ep.items() if isinstance(v, np.ndarray)})
     return dict(index=job["index"], success=ep["success"], unstable=ep["unstable"],
-                length=ep["length"], **{"return": ep["return"]})
+                length=ep["length"], numerics_problems=_WORKER["numerics_problems"],
+                **{"return": ep["return"]})
+
+
+def _numerics_record(results: list[dict]) -> dict:
+    """This process's CPU numerics, not pinned if any worker's pin failed (named once each)."""
+    rec = cpu_numerics.state()
+    extra = [p for r in results for p in r.get("numerics_problems", [])]
+    rec["problems"] = list(dict.fromkeys(rec["problems"] + [f"a worker: {p}" for p in extra]))
+    rec["pinned"] = rec["mode"] == cpu_numerics.PINNED and not rec["problems"]
+    return rec
 
 
 def ensure_dataset(cfg, split: str, n: int, root="data/datasets", originals="data/original",
@@ -255,6 +266,7 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
         "lengths": [int(len(e["action"])) for e in episodes],
         "returns": [float(np.sum(e["reward"])) for e in episodes],
         "code_version": code_version(), "summary": summary,
+        "numerics": _numerics_record(attempted),
     }
     # the original demos of this split, merged (start states for environments and DAgger),
     # written *before* the dataset's one rename: a dataset that exists has its start states
@@ -272,6 +284,7 @@ def main(argv=None) -> None:
     cfg = cli.compose_args(CONF_ROOT / "demos", "python -m bimanual.demos", __doc__, argv,
                            check=lambda c: load_env_config(str(c.env), scene=str(c.scene)))
     env_cfg = load_env_config(str(cfg.env), scene=str(cfg.scene))
+    cpu_numerics.warn_if_unpinned("this dataset generation")  # meta.json says so too
     imported = load_demos(cfg.import_path) if cfg.import_path else None
     try:
         for split, n in (("train", cfg.n), ("val", cfg.n_val)):

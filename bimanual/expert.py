@@ -22,7 +22,7 @@ import mujoco
 
 import numpy as np
 
-from bimanual import seeding
+from bimanual import linalg, seeding
 from bimanual.config import EnvConfig
 from bimanual.controller import OperationalSpaceController
 from bimanual.course import OriginalDemo
@@ -74,7 +74,7 @@ class WaypointExpert:
     def _converged(self, tp, tq) -> bool:
         p = self.cfg.task.pickup
         err = self.osc.pose_error(tp, tq).reshape(2, 2, 3)  # arm, (pos, rot), xyz
-        norms = np.linalg.norm(err, axis=2)
+        norms = linalg.norm(err)
         speed = np.abs(self.sim.data.cvel[self.sim.flange_bodies]).max()
         return (norms[:, 0].sum() < p.waypoint_tolerance
                 and norms[:, 1].max() < p.waypoint_rot_tolerance
@@ -141,7 +141,7 @@ class WaypointExpert:
         peg_pos, peg_quat = sim.peg_pose()
         goal_p, _ = self._frame_targets(peg_pos, peg_quat, p.hover_height)
         start = sim.flange_pos()
-        duration = max(np.linalg.norm(goal_p - start, axis=1).max() / p.transfer_speed,
+        duration = max(linalg.norm(goal_p - start).max() / p.transfer_speed,
                        sim.control_dt)
         k = [0]
 
@@ -157,7 +157,7 @@ class WaypointExpert:
         self._run(targets, self.close_force, p.transfer_max_time, record=course)
         course_arr = np.asarray(course)
         final = np.stack([course_arr[-1, 0:3], course_arr[-1, 7:10]])
-        if np.linalg.norm(final - goal_p, axis=1).max() > 0.02:
+        if linalg.norm(final - goal_p).max() > 0.02:
             raise PickupFailed("the transfer did not reach the hover pose")
         return course_arr
 
@@ -267,11 +267,11 @@ class PathInsertionExpert:
         d = task.sim.data
         gp, gq = task.demo.goal_pos, task.demo.goal_quat
         for i, b in enumerate(task.sim.flange_bodies):
-            if np.linalg.norm(d.xpos[b] - gp[i]) >= pos_tol:
+            if linalg.norm(d.xpos[b] - gp[i]) >= pos_tol:
                 return False
             mujoco.mju_negQuat(self._hn, gq[i])
             mujoco.mju_mulQuat(self._hq, d.xquat[b], self._hn)
-            if np.linalg.norm(self._hq[1:]) >= rot_tol:
+            if linalg.norm(self._hq[1:]) >= rot_tol:
                 return False
         return True
 
@@ -301,10 +301,10 @@ class PathInsertionExpert:
             mujoco.mju_quat2Vel(rv, self._q, 1.0)
             bound = e.insert_rot_clamp / e.insert_rot_i
             self.rot_integral = np.clip(self.rot_integral + rv, -bound, bound)
-            angle = e.insert_rot_i * np.linalg.norm(self.rot_integral)
+            angle = e.insert_rot_i * linalg.norm(self.rot_integral)
             if angle > 0:
                 extra = np.zeros(4)
-                axis = self.rot_integral / np.linalg.norm(self.rot_integral)
+                axis = self.rot_integral / linalg.norm(self.rot_integral)
                 mujoco.mju_axisAngle2Quat(extra, axis, angle)
                 mujoco.mju_mulQuat(self._q, extra, self._q.copy())
         dq[0] = dq[1] = self._q

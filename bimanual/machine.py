@@ -18,7 +18,10 @@ def machine() -> dict:
         except importlib.metadata.PackageNotFoundError:
             return None
 
-    return {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
+    from bimanual import cpu_numerics
+
+    return {"python": platform.python_version(), "cpu": cpu_numerics.cpu_model(),
+            "numerics_pinned": cpu_numerics.state()["pinned"],
             "mujoco": version("mujoco"), "torch": version("torch"), "threads": 1}
 
 

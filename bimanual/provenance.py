@@ -35,10 +35,32 @@ def code_version() -> dict:
             packages[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             packages[name] = None
+    from bimanual import cpu_numerics
     from bimanual.seeding import SCHEME
 
     return {"commit": commit, "dirty": None if status is None else bool(status),
-            "packages": packages, "seed_scheme": SCHEME}
+            "packages": packages, "seed_scheme": SCHEME, "numerics": cpu_numerics.state()}
+
+
+def numerics_differences(recorded: dict | None, current: dict | None) -> list[str]:
+    """Why CPU kernels may make a result differ: [] when both were pinned (then the CPU model
+    does not matter) or both unpinned on the same CPU model."""
+    if current is None:
+        return []
+    if recorded is None:
+        return ["it was made before runs recorded their CPU numerics (kernels chosen by that "
+                "machine's CPU)"]
+    if recorded.get("pinned") and current.get("pinned"):
+        return []
+    found = []
+    for who, rec in (("it was made", recorded), ("this process runs", current)):
+        if not rec.get("pinned"):
+            why = "; ".join(rec.get("problems") or []) or f"{rec.get('mode')} mode"
+            found.append(f"{who} with unpinned CPU numerics on {rec.get('cpu')} ({why})")
+    if not recorded.get("pinned") and not current.get("pinned") \
+            and recorded.get("cpu") == current.get("cpu"):
+        return []
+    return found
 
 
 def differences(recorded: list[dict] | None, current: dict) -> list[str]:
@@ -60,6 +82,7 @@ def differences(recorded: list[dict] | None, current: dict) -> list[str]:
                          f"code follows {current.get('seed_scheme', 1)}" + (
                              " (scheme 1 drew over the whole batch, so a rollout depended on the "
                              "rollouts beside it)" if rec.get("seed_scheme", 1) == 1 else ""))
+        found += numerics_differences(rec.get("numerics"), current.get("numerics"))
         for name, version in current["packages"].items():
             if rec.get("packages", {}).get(name) != version:
                 found.append(f"{name} {rec.get('packages', {}).get(name)} made it, this is {version}")

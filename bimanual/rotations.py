@@ -18,10 +18,12 @@ from bimanual import native  # noqa: F401  (first: torch before MuJoCo's rendere
 import mujoco
 import numpy as np
 
+from bimanual import linalg
+
 IDENTITY_6D = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
 IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 _EYE = np.eye(3)
-# the cross product as a bilinear form: (x outer y).reshape(9) @ _CROSS = x cross y
+# the cross product as a bilinear form: (x outer y).reshape(9) times _CROSS = x cross y
 _CROSS = np.zeros((9, 3))
 for _k, (_i, _j) in enumerate(((1, 2), (2, 0), (0, 1))):
     _CROSS[3 * _i + _j, _k], _CROSS[3 * _j + _i, _k] = 1.0, -1.0
@@ -34,7 +36,7 @@ _SKEW_TRACE[[0, 4, 8], 3] = 1.0
 
 
 def _bilinear(terms: dict[int, list[tuple[int, int, float]]], n_out: int) -> np.ndarray:
-    """(16, n_out) matrix M with (a outer b).reshape(16) @ M = the given bilinear forms."""
+    """(16, n_out) matrix M with (a outer b).reshape(16) times M = the given bilinear forms."""
     m = np.zeros((16, n_out))
     for out, entries in terms.items():
         for i, j, c in entries:
@@ -43,7 +45,7 @@ def _bilinear(terms: dict[int, list[tuple[int, int, float]]], n_out: int) -> np.
 
 
 # Hamilton product and the quaternion -> first two matrix columns map as bilinear forms: one
-# outer product and one small matmul per call, whatever the batch (the hot path of every step)
+# outer product and one small linear map per call, whatever the batch (the hot path of every step)
 _QUAT_MUL = _bilinear({
     0: [(0, 0, 1), (1, 1, -1), (2, 2, -1), (3, 3, -1)],
     1: [(0, 1, 1), (1, 0, 1), (2, 3, 1), (3, 2, -1)],
@@ -66,7 +68,7 @@ def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def encode_6d(quat: np.ndarray) -> np.ndarray:
     """6-D encodings (..., 6) of unit quaternions (..., 4)."""
     q = np.asarray(quat, dtype=float)
-    return _outer(q, q) @ _ENCODE_6D
+    return linalg.vecmat(_outer(q, q), _ENCODE_6D)
 
 
 def decode_6d(six: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -74,13 +76,13 @@ def decode_6d(six: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     an encoding that defines no rotation gives the identity and valid False."""
     six = np.asarray(six, dtype=float)
     a1, a2 = six[..., 0::2], six[..., 1::2]  # first and second column
-    n1 = np.sqrt(np.vecdot(a1, a1))[..., None]  # vecdot: one gufunc, cheaper than sum
+    n1 = linalg.norm(a1, keepdims=True)
     x = a1 / np.maximum(n1, 1e-300)
-    y = a2 - np.vecdot(x, a2)[..., None] * x
-    n2 = np.sqrt(np.vecdot(y, y))[..., None]
+    y = a2 - linalg.vecdot(x, a2)[..., None] * x
+    n2 = linalg.norm(y, keepdims=True)
     y /= np.maximum(n2, 1e-300)
     xy = x[..., :, None] * y[..., None, :]
-    z = xy.reshape(xy.shape[:-2] + (9,)) @ _CROSS  # x cross y
+    z = linalg.vecmat(xy.reshape(xy.shape[:-2] + (9,)), _CROSS)  # x cross y
     R = np.stack([x, y, z], axis=-1)
     valid = ((n1 >= 1e-9) & (n2 >= 1e-9))[..., 0]
     if not valid.all():
@@ -103,9 +105,9 @@ def matrix_rotvec(R: np.ndarray) -> np.ndarray:
     directly up to 90 degrees; larger rotations (rare: actions are small deltas) go through
     the quaternion, where the axis stays well defined up to pi."""
     R = np.asarray(R, dtype=float)
-    st = R.reshape(R.shape[:-2] + (9,)) @ _SKEW_TRACE  # sin * axis (3), trace
+    st = linalg.vecmat(R.reshape(R.shape[:-2] + (9,)), _SKEW_TRACE)  # sin * axis (3), trace
     skew, cos = st[..., :3], 0.5 * (st[..., 3] - 1.0)
-    sin = np.sqrt(np.vecdot(skew, skew))
+    sin = linalg.norm(skew)
     out = skew * (np.arctan2(sin, cos) / np.maximum(sin, 1e-300))[..., None]
     large = cos < 0
     if large.any():
@@ -115,7 +117,7 @@ def matrix_rotvec(R: np.ndarray) -> np.ndarray:
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton products a * b of (..., 4) quaternions (broadcasting)."""
-    return _outer(np.asarray(a, dtype=float), np.asarray(b, dtype=float)) @ _QUAT_MUL
+    return linalg.vecmat(_outer(np.asarray(a, dtype=float), np.asarray(b, dtype=float)), _QUAT_MUL)
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -124,7 +126,7 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
 
 def quat_normalize(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / linalg.norm(q, keepdims=True)
 
 
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
@@ -142,7 +144,7 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     q = np.where(q[..., :1] < 0, -q, q)
     v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    s = linalg.norm(v, keepdims=True)
     angle = 2.0 * np.arctan2(s, q[..., :1])
     scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-12), 2.0)
     return v * scale
@@ -150,7 +152,7 @@ def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
 
 def rotvec_to_quat(r: np.ndarray) -> np.ndarray:
     r = np.asarray(r, dtype=float)
-    angle = np.linalg.norm(r, axis=-1, keepdims=True)
+    angle = linalg.norm(r, keepdims=True)
     half = angle / 2
     k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-12), 0.5)
     return np.concatenate([np.cos(half), r * k], axis=-1)
@@ -174,4 +176,4 @@ def yaw_quat(yaw: float) -> np.ndarray:
 
 
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.einsum("...ij,...j->...i", quat_to_mat(q), v)
+    return linalg.matvec(quat_to_mat(q), v)

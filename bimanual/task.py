@@ -34,6 +34,7 @@ import numpy as np
 from dm_control import composer
 from dm_control.composer.observation import observable
 
+from bimanual import linalg
 from bimanual.config import EnvConfig
 from bimanual.controller import OperationalSpaceController
 from bimanual.course import OriginalDemo
@@ -166,10 +167,10 @@ class QuadInsertBatch:
         sel = self._sel(rows)
         rot = self._site_xmat[sel][:, self._sites].reshape(-1, 2, 1, 3, 3)
         local = self._sensor[sel][:, self._ft_idx][..., None]  # (k, arm, f/t, 3, 1)
-        self.wrench[sel] = (rot @ local).reshape(-1, 2, 6)
+        self.wrench[sel] = linalg.matmul(rot, local).reshape(-1, 2, 6)
         frames = self._xmat[sel][:, self._kp_bodies].reshape(-1, 2, 3, 3)
         self.key_points[sel] = (self._xpos[sel][:, self._kp_bodies, None]
-                                + self._kp_local @ frames.transpose(0, 1, 3, 2))
+                                + linalg.matmul(self._kp_local, frames.transpose(0, 1, 3, 2)))
         self.flange_pos[sel] = self._xpos[sel][:, self._fb]
         self.flange_quat[sel] = self._xquat[sel][:, self._fb]
 

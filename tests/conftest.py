@@ -5,6 +5,7 @@ import os
 
 os.environ.setdefault("WANDB_MODE", "disabled")
 
+import bimanual  # noqa: E402,F401  (first: pins the CPU numerics before numpy and torch load)
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402

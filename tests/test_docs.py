@@ -211,9 +211,8 @@ def readme_smoke_lines() -> list[str]:
 @pytest.mark.slow
 def test_the_readmes_smoke_output_is_what_the_code_prints(tmp_path):
     """The README's example output comes from a real run of this code: the same command, in
-    a clean data folder, prints the same evaluation lines. Their words, steps and percentages
-    match exactly; the returns to within 0.1, as rounding in MuJoCo and torch differs between
-    CPUs and a 200-step smoke training carries it into the second decimal."""
+    a clean data folder, prints the same evaluation lines, character for character (the CPU
+    numerics are pinned, so every x86-64 CPU with AVX2 prints the same digits)."""
     from helpers import train
 
     shown = readme_smoke_lines()
@@ -222,8 +221,4 @@ def test_the_readmes_smoke_output_is_what_the_code_prints(tmp_path):
     assert r.returncode == 0, r.stderr
     # the progress bar shares the terminal line: find the log lines anywhere in the output
     printed = re.findall(r"\[train\]\[INFO\] - eval [^\r\n]*", r.stdout + r.stderr)
-    decimal = r"(-?\d+\.\d+)"
-    assert [re.sub(decimal, "#", ln) for ln in printed] == [re.sub(decimal, "#", ln) for ln in shown]
-    numbers = [float(x) for ln in printed for x in re.findall(decimal, ln)]
-    assert numbers == pytest.approx([float(x) for ln in shown for x in re.findall(decimal, ln)],
-                                    abs=0.1)
+    assert printed == shown

@@ -249,7 +249,7 @@ def test_any_rollout_count_keeps_the_stored_rollouts(warm, tmp_path):
         kept = min(n, 4)
         assert out["compared_rollouts"] == kept and out["reproduces_stored"] is True, out
         assert out["evaluation"]["returns"][:kept] == stored["returns"][:kept]
-        assert f"first {kept} rollouts: True" in e.stdout
+        assert f"first {kept} rollouts: bit-identical" in e.stdout
 
 
 @pytest.mark.slow
