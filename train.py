@@ -165,14 +165,23 @@ def train_and_evaluate(cfg: DictConfig) -> float:
                       eval_max_steps=int(cfg.eval.rollouts) * int(cfg.eval.horizon),
                       desc=f"{cfg.algo.name} {env_cfg.name} seed {seed}",
                       enabled=bool(cfg.progress))
+    def save_checkpoint() -> None:
+        checkpoint.save({"algo": algo.state_dict(), "rng": checkpoint.rng_state(),
+                         "evaluations": evaluations, "train_wall_s": train_wall,
+                         "code": code}, ckpt_path)
+
     try:
         for k, target in enumerate(schedule):
             if k < len(evaluations):
                 continue
-            t0 = time.perf_counter()
             bar.start_training()
-            algo.train_until(target)
-            train_wall += time.perf_counter() - t0
+            every = int(cfg.checkpoint_every)
+            while algo.step < target:  # extra checkpoints between evaluations: a kill costs less
+                t0 = time.perf_counter()
+                algo.train_until(min(target, algo.step + every) if every else target)
+                train_wall += time.perf_counter() - t0
+                if every and algo.step < target:
+                    save_checkpoint()
             bar.end_training(train_wall)
             bar.start_eval(k)
             keep_all = bool(cfg.eval.save_all_rollouts)
@@ -207,9 +216,7 @@ def train_and_evaluate(cfg: DictConfig) -> float:
             log.info("eval %d/%d at step %d: return %.2f +- %.2f, success %.0f%%, unstable %d",
                      k + 1, len(schedule), target, ev["return_mean"], ev["return_se"],
                      100 * ev["success_rate"], ev["unstable_episodes"])
-            checkpoint.save({"algo": algo.state_dict(), "rng": checkpoint.rng_state(),
-                             "evaluations": evaluations, "train_wall_s": train_wall,
-                             "code": code}, ckpt_path)
+            save_checkpoint()
     finally:
         bar.close()
         algo.close()

@@ -49,22 +49,26 @@ def child() -> dict:
     return out
 
 
-def controller_algebra(batch: int = 10, nv: int = 19, calls: int = 2000) -> dict:
-    """us per call of the controller's three products for a batch, both ways."""
+def controller_algebra(batch: int = 10, nv: int = 29, calls: int = 2000) -> dict:
+    """us per call of the controller's batched products, as the simulation path computes them
+    (J M^-1 J^T by MuJoCo per simulation, the matrix-vector products by einsum) and through
+    numpy's BLAS path."""
+    import mujoco
     import numpy as np
 
     from bimanual import linalg
 
     rng = np.random.default_rng(0)
     J, X, u = rng.normal(size=(batch, 12, nv)), rng.normal(size=(batch, 12, nv)), rng.normal(size=(batch, nv))
-    y = rng.normal(size=(batch, 12))
+    y, A = rng.normal(size=(batch, 12)), np.zeros((batch, 12, 12))
 
     def ours():
-        linalg.matvec(X, u), linalg.matmul(J, X.transpose(0, 2, 1))
-        linalg.matvec(J.transpose(0, 2, 1), y)
+        for i in range(batch):
+            mujoco.mju_mulMatMatT(A[i], J[i], X[i])
+        linalg.matvec(X, u), linalg.matvec(J.transpose(0, 2, 1), y)
 
     def blas():
-        (X @ u[..., None])[..., 0], J @ X.transpose(0, 2, 1)
+        J @ X.transpose(0, 2, 1), (X @ u[..., None])[..., 0]
         (J.transpose(0, 2, 1) @ y[..., None])[..., 0]
 
     def per_call(fn):
@@ -76,8 +80,8 @@ def controller_algebra(batch: int = 10, nv: int = 19, calls: int = 2000) -> dict
 
     pairs = [(per_call(ours), per_call(blas)) for _ in range(5)]
     a, b = min(p[0] for p in pairs), min(p[1] for p in pairs)
-    return {"controller_algebra_linalg_us": a, "controller_algebra_blas_us": b,
-            "controller_algebra_linalg_over_blas": a / b}
+    return {"controller_algebra_us": a, "controller_algebra_blas_us": b,
+            "controller_algebra_over_blas": a / b}
 
 
 def main(argv=None) -> None:

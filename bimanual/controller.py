@@ -48,6 +48,7 @@ class OperationalSpaceController:
         self.dofs, self.actuators = sim.dofs, sim.actuators
         self._J = np.zeros((n, 12, nv))  # flange Jacobians over all dofs (zero off the 13 joints)
         self._X = np.zeros((n, 12, nv))  # J M^-1 (rows), from MuJoCo's own factorisation of M
+        self._A = np.zeros((n, 12, 12))  # J M^-1 J^T, by MuJoCo per simulation (no BLAS)
         self._mqd = np.zeros((n, nv))
         self._bias = np.zeros((n, nv))
         # per-simulation views the MuJoCo calls write into, made once
@@ -100,14 +101,15 @@ class OperationalSpaceController:
         return tau[0] if np.ndim(target_pos) == 2 else tau
 
     def read(self, i: int) -> None:
-        """Simulation i's state-dependent quantities (flange Jacobians, M^-1 J^T, M qd, bias)
-        into the batch buffers. The batched task calls it right after each physics step, while
+        """Simulation i's state-dependent quantities (flange Jacobians, M^-1 J^T, J M^-1 J^T,
+        M qd, bias) into the batch buffers. The batched task calls it right after each physics step, while
         that simulation's data is hot in the cache."""
         sim = self.sims[i]
         m, d = sim.model, sim.data
         for jp, jr, body in self._jac_views[i]:
             mujoco.mj_jacBody(m, d, jp, jr, body)
         mujoco.mj_solveM(m, d, self._X[i], self._J[i])
+        mujoco.mju_mulMatMatT(self._A[i], self._J[i], self._X[i])
         mujoco.mj_mulM(m, d, self._mqd[i], self._qvel[i])
         np.copyto(self._bias[i], self._bias_src[i])
 
@@ -127,14 +129,14 @@ class OperationalSpaceController:
             for i in rows:
                 self.read(i)
         sel = slice(None) if len(rows) == len(self.sims) else rows
-        J, X = self._J[sel], self._X[sel]
+        J, X, A = self._J[sel], self._X[sel], self._A[sel]
         mqd = self._mqd[sel][:, dofs]
         u_null = np.zeros(self._mqd[sel].shape)
         u_null[:, dofs] = -cfg.nullspace_damping * mqd
         if wrench is None:
             wrench = np.stack([self.sims[i].wrench_world().reshape(12) for i in rows])
         f = self._gain * err + cfg.admittance_gain * wrench + linalg.matvec(X, u_null)
-        y = self._solve_lambda(linalg.matmul(J, X.transpose(0, 2, 1)), f)
+        y = self._solve_lambda(A, f)
         full = u_null - linalg.matvec(J.transpose(0, 2, 1), y) + self._bias[sel]
         tau = full[:, dofs] - self._damp * mqd
         if write:

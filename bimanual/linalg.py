@@ -30,6 +30,12 @@ def vecmat(x: np.ndarray, m: np.ndarray) -> np.ndarray:
     return np.einsum("...i,ij->...j", x, m)
 
 
+def rotate(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """r @ v for 3x3 matrices (..., 3, 3) and 3-vectors (..., 3), broadcasting: three
+    products and two sums written out, cheaper than einsum at this size."""
+    return (r[..., :, 0] * v[..., 0:1] + r[..., :, 1] * v[..., 1:2]) + r[..., :, 2] * v[..., 2:3]
+
+
 def vecdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot products over the last axis (broadcasting)."""
     return np.einsum("...i,...i->...", a, b)

@@ -95,8 +95,8 @@ class Simulation:
         for i, site in enumerate(self.ft_sites):
             r = self.data.site_xmat[site].reshape(3, 3)
             fa, ta = self.force_adr[i], self.torque_adr[i]
-            out[i, :3] = linalg.matvec(r, sd[fa:fa + 3])
-            out[i, 3:] = linalg.matvec(r, sd[ta:ta + 3])
+            out[i, :3] = linalg.rotate(r, sd[fa:fa + 3])
+            out[i, 3:] = linalg.rotate(r, sd[ta:ta + 3])
         return out
 
     def set_gripper_force(self, force: float) -> None:

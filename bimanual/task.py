@@ -166,11 +166,11 @@ class QuadInsertBatch:
     def _derive(self, rows: np.ndarray) -> None:
         sel = self._sel(rows)
         rot = self._site_xmat[sel][:, self._sites].reshape(-1, 2, 1, 3, 3)
-        local = self._sensor[sel][:, self._ft_idx][..., None]  # (k, arm, f/t, 3, 1)
-        self.wrench[sel] = linalg.matmul(rot, local).reshape(-1, 2, 6)
+        local = self._sensor[sel][:, self._ft_idx]  # (k, arm, f/t, 3)
+        self.wrench[sel] = linalg.rotate(rot, local).reshape(-1, 2, 6)
         frames = self._xmat[sel][:, self._kp_bodies].reshape(-1, 2, 3, 3)
         self.key_points[sel] = (self._xpos[sel][:, self._kp_bodies, None]
-                                + linalg.matmul(self._kp_local, frames.transpose(0, 1, 3, 2)))
+                                + linalg.rotate(frames[:, :, None], self._kp_local))
         self.flange_pos[sel] = self._xpos[sel][:, self._fb]
         self.flange_quat[sel] = self._xquat[sel][:, self._fb]
 

@@ -19,6 +19,7 @@ threads: 1        # torch CPU threads per run (CPU only)
 device: auto      # auto (CUDA if available) | cpu | cuda | cuda:N; simulation on CPU
 precision: "32"   # 32 (fp32) | tf32 (TF32 matmuls on CUDA) | bf16 (autocast: ACT, Diffusion)
 progress: true    # one progress bar for the whole run, with its ETA
+checkpoint_every: 0  # also checkpoint every N training steps (the algorithm's unit) between evaluations; 0: at evaluations only
 run_tag: ""       # optional label; part of the run directory
 study: null       # set by hparams_search=<algo>: the Optuna study this run is a trial of
 trial: null       # set by the Optuna sweeper: the trial's number in its study
@@ -56,7 +57,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [algo, env, demos, seed, run_tag, experiment, budget, threads, progress, device, logger,
+        exclude_keys: [algo, env, demos, seed, run_tag, experiment, budget, threads, progress, device, logger, checkpoint_every,
                        data.root, data.originals, data.workers, data.lock_timeout_s]
   run:
     dir: outputs/runs/${algo.name}/${env.name}/${budget}/demos${demos}_seed${seed}${suffix:${run_tag}}${suffix:${hydra:job.override_dirname}}
