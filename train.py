@@ -81,7 +81,8 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     import torch
 
     from algorithms.common import base, checkpoint
-    from algorithms.common.evaluation import describe, evaluation_steps, scheduled_evaluation
+    from algorithms.common.evaluation import (TRUTH_KEYS, describe, evaluation_steps,
+                                              other_mode_record, scheduled_evaluation)
     from algorithms.common.loggers import Loggers, hparam_record
     from algorithms.common.numerics import configure, device_record, resolve_device
     from algorithms.common.progress import RunProgress
@@ -127,9 +128,15 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{seed}"
     logger = Loggers(cfg, run_dir, name)
     last_training: dict = {}  # the algorithm's latest logged metrics, kept with each evaluation
+    # every collection's true outcome (GAIL, DAgger): {"step": [...], key: [...]} (TRUTH_KEYS)
+    collection: dict = {"step": [], **{key: [] for key in TRUTH_KEYS}}
 
     def log_training(metrics: dict, step: int) -> None:
         last_training.update({k: float(v) for k, v in metrics.items()})
+        if TRUTH_KEYS[0] in metrics:
+            collection["step"].append(int(step))
+            for key in TRUTH_KEYS:
+                collection[key].append(float(metrics[key]))
         logger(metrics, step)
 
     def env_factory(num_envs: int, expert_labels: bool = False):
@@ -155,6 +162,7 @@ def train_and_evaluate(cfg: DictConfig) -> float:
         algo.load_state_dict(state["algo"])
         checkpoint.set_rng_state(state["rng"])
         evaluations, train_wall = state["evaluations"], state["train_wall_s"]
+        collection.update(state.get("collection", {}))
         code = state.get("code", [])  # runs checkpointed before code was recorded: []
         log.info("resuming %s at step %d (%d evaluations done)", run_dir, algo.step, len(evaluations))
     if (version := provenance.code_version()) not in code:  # one record per code that trained it
@@ -168,7 +176,7 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     def save_checkpoint() -> None:
         checkpoint.save({"algo": algo.state_dict(), "rng": checkpoint.rng_state(),
                          "evaluations": evaluations, "train_wall_s": train_wall,
-                         "code": code}, ckpt_path)
+                         "collection": collection, "code": code}, ckpt_path)
 
     try:
         for k, target in enumerate(schedule):
@@ -191,6 +199,20 @@ def train_and_evaluate(cfg: DictConfig) -> float:
             ev["step"] = target
             ev["train_wall_s"] = train_wall  # training time spent to reach this policy
             ev["training"] = dict(last_training)  # e.g. GAIL's discriminator and TRPO records
+            since = [i for i, s in enumerate(collection["step"])
+                     if s > (evaluations[-1]["step"] if evaluations else 0)]
+            if since:  # the collections since the last evaluation, in one line of means
+                ev["collection"] = {"iterations": len(since), **{
+                    key.split("/", 1)[1]: float(np.mean([collection[key][i] for i in since]))
+                    for key in TRUTH_KEYS}}
+            modes = algo.action_modes()
+            if cfg.eval.other_mode and len(modes) > 1:  # same starts and streams, other mode
+                ev["mode"] = modes[0]
+                other = scheduled_evaluation(eval_env, algo.acting_policy(modes[1]), seed, k,
+                                             keep_samples=False)
+                ev["other_mode"] = other_mode_record(modes[1], other)
+                logger({f"eval_{modes[1]}/{m}": other[m]
+                        for m in ("return_mean", "success_rate")}, target)
             ev["device"] = computed_on
             if heldout is not None:
                 ev["validation"] = validate(algo, heldout, k)
@@ -216,7 +238,16 @@ def train_and_evaluate(cfg: DictConfig) -> float:
             log.info("eval %d/%d at step %d: return %.2f +- %.2f, success %.0f%%, unstable %d",
                      k + 1, len(schedule), target, ev["return_mean"], ev["return_se"],
                      100 * ev["success_rate"], ev["unstable_episodes"])
+            if "other_mode" in ev:
+                om = ev["other_mode"]
+                log.info("eval %d/%d at step %d acting by its %s: return %.2f, success %.0f%%",
+                         k + 1, len(schedule), target, om["mode"], om["return_mean"],
+                         100 * om["success_rate"])
             save_checkpoint()
+            if 0 < int(cfg.stop_after_evals) <= len(evaluations) < len(schedule):
+                log.info("stopped after %d of %d evaluations (stop_after_evals); the same command "
+                         "without it continues from %s", len(evaluations), len(schedule), ckpt_path)
+                return float(max(e["return_mean"] for e in evaluations))
     finally:
         bar.close()
         algo.close()
@@ -237,6 +268,7 @@ def train_and_evaluate(cfg: DictConfig) -> float:
         "overrides": list(hydra_cfg.overrides.task),
         "study": cfg.get("study"), "trial": cfg.get("trial"),
         "sensitivity": perturbation,
+        "collection": collection if collection["step"] else None,
         "code": code,
     }
     write_json_atomic(run_dir / "results.json", results)

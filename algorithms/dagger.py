@@ -24,6 +24,7 @@ from torchrl.collectors import Collector, MultiSyncCollector
 
 from algorithms.common.base import register
 from algorithms.common.data import aggregate_buffer, buffer_state, load_buffer_state
+from algorithms.common.evaluation import collection_truth
 from algorithms.common.gaussian import GaussianImitator
 from algorithms.config.dagger import DAggerConfig
 from bimanual import seeding
@@ -139,6 +140,7 @@ class DAgger(GaussianImitator):
             # workers seed their env, torch and numpy with it (numpy takes 32 bits)
             collector.set_seed(self.ctx.torch_seed(Purpose.COLLECTION, round_index) % 2**32)
         batch = next(self._iterator)
+        self.truth = collection_truth(batch.reshape(-1, batch.shape[-1]))
         return batch.reshape(-1).select("observation", "action", "expert_action")
 
     def close(self) -> None:
@@ -175,7 +177,7 @@ class DAgger(GaussianImitator):
             nll = self.fit()
             self.step += 1
             self.ctx.log({"train/nll": nll, "train/beta": self.beta(self.step - 1),
-                          "train/aggregate": len(self.buffer)}, self.step)
+                          "train/aggregate": len(self.buffer), **self.truth}, self.step)
 
     def state_dict(self) -> dict:
         self._ensure_buffer()

@@ -44,6 +44,8 @@ from torch import nn
 
 from algorithms.common.base import Algorithm, register
 from algorithms.common.data import buffer_state, load_buffer_state, transition_buffer
+from algorithms.common.evaluation import collection_truth
+from algorithms.common.gaussian import gaussian_action, gaussian_modes
 from algorithms.common.networks import GaussianMLP, mlp
 from algorithms.common.normalizers import RunningNorm
 from algorithms.common.policy import ActingPolicy, in_blocks
@@ -235,6 +237,7 @@ class GAIL(Algorithm):
     def iteration(self, batch: TensorDictBase) -> dict:
         cfg = self.cfg
         batch = batch.to(self.device)
+        truth = collection_truth(batch)  # before the learned reward replaces the env's
         obs, act = batch["observation"], batch["action"]
         unstable = batch["next", "unstable"].squeeze(-1)
         r, info = learned_rewards(self.disc, self.actor, obs, act, unstable,
@@ -257,7 +260,7 @@ class GAIL(Algorithm):
                 "train/trpo_accepted": float(stats["accepted"]), "train/vf_mse": vf["mse_after"],
                 "train/reward_mean": float(r.mean()), "train/reward_min": info["reward_min"],
                 "train/log_std_mean": float(self.actor.net.log_std.detach().mean()),
-                "train/unstable": float(unstable.sum()), **d}
+                "train/unstable": float(unstable.sum()), **d, **truth}
 
     def fit_discriminator(self, obs: torch.Tensor, act: torch.Tensor) -> dict:
         n = len(obs)
@@ -288,13 +291,10 @@ class GAIL(Algorithm):
             self.ctx.progress(self.step)
 
     # ---------------------------------------------------------------------- acting
-    def _act(self, obs: torch.Tensor, streams: RolloutStreams) -> torch.Tensor:
-        """The mean, or a sample with each rollout's own noise."""
+    def _act(self, obs: torch.Tensor, streams: RolloutStreams, mode: str | None) -> torch.Tensor:
         mean = in_blocks(self.actor.mean, self.ctx.policy_block, obs)
-        if self.cfg.deterministic_eval:
-            return mean
-        streams.check(obs.shape[0])
-        return mean + streams.step_normal(self.ctx.act_dim) * self.actor.net.log_std.exp()
+        return gaussian_action(mean, self.actor.net.log_std, streams,
+                               mode or self.action_modes()[0])
 
     def heldout(self, data, rows, streams, generator) -> dict:
         """The policy's NLL of the expert's held-out actions, its mean action there, and the
@@ -307,8 +307,11 @@ class GAIL(Algorithm):
                 "disc_expert_acc": float((self.disc(obs, act) > 0).float().mean()),
                 "log_std_mean": float(self.actor.net.log_std.mean())}
 
-    def acting_policy(self) -> ActingPolicy:
-        acting = ActingPolicy(lambda obs: self._act(obs, acting.streams), self.device)
+    def action_modes(self) -> tuple[str, ...]:
+        return gaussian_modes(self.cfg.deterministic_eval)
+
+    def acting_policy(self, mode: str | None = None) -> ActingPolicy:
+        acting = ActingPolicy(lambda obs: self._act(obs, acting.streams, mode), self.device)
         return acting
 
     # ---------------------------------------------------------------------- state

@@ -45,7 +45,7 @@ from typing import Callable
 import torch
 from torch import nn
 
-from algorithms.common.base import Algorithm, register
+from algorithms.common.base import Algorithm, check_one_mode, register
 from algorithms.common.chunking import ObservationHistory, window_indices
 from algorithms.common.data import (buffer_state, load_buffer_state, sample_minibatches,
                                     transition_buffer)
@@ -426,7 +426,8 @@ class IBC(Algorithm):
         self.streams = streams
         self.history.reset()
 
-    def acting_policy(self) -> ActingPolicy:
+    def acting_policy(self, mode: str | None = None) -> ActingPolicy:
+        check_one_mode(self, mode)
         return ActingPolicy(self.act, self.device, reset=self.reset_episodes)
 
     # ---------------------------------------------------------------------------- state

@@ -250,11 +250,15 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
         page.grid(grid)
         md = tdir / f"evaluations_{b}.md"
         md.write_text(tables.captioned_markdown(grid))
-        per_run = ("successes", "returns", "velocity_errors", "velocity_baselines")
+        per_run = ("successes", "returns", "velocity_errors", "velocity_baselines",
+                   "other_successes", "batch_successes", "batch_returns")
         flat = [dict({k: v for k, v in r.items() if k not in per_run}, eval_index=k + 1,
                      success_pct=r["successes"][k], return_mean=r["returns"][k],
                      velocity_error=r["velocity_errors"][k],
-                     velocity_baseline=r["velocity_baselines"][k])
+                     velocity_baseline=r["velocity_baselines"][k],
+                     other_mode_success_pct=r["other_successes"][k],
+                     batch_success_pct=r["batch_successes"][k],
+                     batch_return=r["batch_returns"][k])
                 for r in per_eval for k in range(len(r["successes"]))]
         page.links([tables.write_csv(tdir / f"evaluations_{b}.csv", flat), md])
         echo += [grid.caption, grid.markdown()]
@@ -264,6 +268,13 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
         md = tdir / f"learning_{b}.md"
         md.write_text(tables.captioned_markdown(learning))
         page.links([md])
+        modes = tables.modes_grid(per_eval, budget)
+        if modes is not None:
+            page.heading("Both action modes and the training collections at every evaluation", 3)
+            page.grid(modes)
+            md = tdir / f"modes_{b}.md"
+            md.write_text(tables.captioned_markdown(modes))
+            page.links([md])
 
     sens = tables.sensitivity_table(runs, s)
     if sens:

@@ -636,8 +636,20 @@ def evaluation_rows(runs: list[Run]) -> list[dict]:
                         returns=[float(e["return_mean"]) for e in r.evaluations],
                         velocity_errors=[v.get("val/pos_err", math.nan) for v in held_out],
                         velocity_baselines=[v.get("val/baseline_pos_err", math.nan)
-                                            for v in held_out]))
+                                            for v in held_out],
+                        other_mode=next((e["other_mode"]["mode"] for e in r.evaluations
+                                         if e.get("other_mode")), None),
+                        other_successes=[_pct((e.get("other_mode") or {}).get("success_rate"))
+                                         for e in r.evaluations],
+                        batch_successes=[_pct((e.get("collection") or {}).get("true_success_rate"))
+                                         for e in r.evaluations],
+                        batch_returns=[(e.get("collection") or {}).get("true_return_mean", math.nan)
+                                       for e in r.evaluations]))
     return out
+
+
+def _pct(rate: float | None) -> float:
+    return math.nan if rate is None else 100.0 * float(rate)
 
 
 RUN_HEADER = ["Alg.", "variant", "env", "N.T.", "seed"]
@@ -682,6 +694,30 @@ def learning_grid(rows: list[dict], budget: str) -> "Grid":
                               f"held-out velocity error (m/s; validation split) at its first and "
                               f"last evaluation beside the mean-action predictor's, "
                               f"budget={budget}.")
+
+
+def modes_grid(rows: list[dict], budget: str) -> "Grid | None":
+    """A stochastic policy's learning, shown three ways at every evaluation: success acting
+    the protocol's way, acting the other way (mean <-> sample) on the same starts and streams,
+    and in its own training collections since the previous evaluation (true env outcome).
+    None when no run recorded either."""
+    rows = [r for r in rows if r["other_mode"] or any(math.isfinite(b) for b in r["batch_successes"])]
+    if not rows:
+        return None
+    n = max(len(r["successes"]) for r in rows)
+
+    def pct(v: float) -> str:
+        return "-" if not math.isfinite(v) else f"{v:.0f}"
+
+    body = [_run_columns(r) + [r["other_mode"] or "-"]
+            + [f"{pct(p)} / {pct(o)} / {pct(b)}" for p, o, b in
+               zip(r["successes"], r["other_successes"], r["batch_successes"])]
+            + [""] * (n - len(r["successes"])) for r in rows]
+    header = RUN_HEADER + ["other mode"] + [f"eval {k + 1}" for k in range(n)]
+    return Grid(header, body, f"Success (%) at every evaluation as protocol / other action mode "
+                              f"(the same starts and streams) / the training collections since "
+                              f"the previous evaluation (their true env outcome; GAIL and DAgger), "
+                              f"'-' where not measured, budget={budget}.")
 
 
 def captioned_markdown(grid: "Grid") -> str:

@@ -34,10 +34,20 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert len(res["evaluations"]) == n_evals
     assert res["budget"] == "smoke" and res["eval_starts"] == "train"
     assert res["device"] == "cpu" or res["device"].startswith("cuda")
+    gaussian, collects = algo in ("bc", "dagger", "gail"), algo in ("dagger", "gail")
     for e in res["evaluations"]:
         assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
                           "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-                          "training", "validation", "device"}
+                          "training", "validation", "device"} | (
+            {"mode", "other_mode"} if gaussian else set()) | ({"collection"} if collects else set())
+        if gaussian:  # the other action mode, on the same starts: its own numbers per rollout
+            om = e["other_mode"]
+            assert {e["mode"], om["mode"]} == {"mean", "sample"}
+            assert len(om["returns"]) == res["rollouts"] and 0 <= om["success_rate"] <= 1
+        if collects:  # the training collections' true outcome since the last evaluation
+            c = e["collection"]
+            assert c["iterations"] >= 1 and 0 <= c["true_success_rate"] <= 1
+            assert 0 < c["true_length_mean"] <= 100  # the smoke's train_horizon
         assert e["training"] and all(isinstance(v, float) for v in e["training"].values())
         assert e["device"]["type"] == res["device"].split(":")[0]  # what computed it
         v = e["validation"]  # held-out errors beside the mean-action baseline's, same units
@@ -60,6 +70,12 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert (run_dir / "best.pt").exists()
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
     assert res["code"] == [provenance.code_version()]  # the code and libraries that made it
+    assert res["code"][0]["numerics"]["pinned"] is True  # pinned CPU numerics, read back
+    if collects:  # every iteration's truth, one entry per logged step
+        steps = res["collection"]["step"]
+        assert steps == sorted(steps) and len(res["collection"]["collect/true_return_mean"]) == len(steps)
+    else:
+        assert res["collection"] is None
     assert res["numerics"]["precision"] == "32" and res["numerics"]["deterministic_algorithms"]
     return res
 
@@ -135,7 +151,16 @@ def test_code_differences_name_what_changed():
         "whole batch, so a rollout depended on the rollouts beside it)"]
     assert provenance.differences([now], {**now, "seed_scheme": 2})  # unrecorded: scheme 1
     version = provenance.code_version()
-    assert set(version) == {"commit", "dirty", "packages", "seed_scheme"}
+    assert set(version) == {"commit", "dirty", "packages", "seed_scheme", "numerics"}
+    pinned = version["numerics"]
+    assert pinned["pinned"] and pinned["numpy"]["active"] == ["X86_V3"]
+    assert provenance.numerics_differences(pinned, {**pinned, "cpu": "another"}) == []
+    native = {**pinned, "pinned": False, "mode": "native", "problems": []}
+    assert provenance.numerics_differences(pinned, native) == [
+        f"this process runs with unpinned CPU numerics on {pinned['cpu']} (native mode)"]
+    assert provenance.numerics_differences(native, native) == []  # same CPU, both native
+    assert "before runs recorded their CPU numerics" in provenance.numerics_differences(
+        None, pinned)[0]
     assert set(version["packages"]) == set(provenance.PACKAGES)
 
 
@@ -375,3 +400,72 @@ def test_a_run_and_a_multirun_end_with_their_summaries(warm, tmp_path):
     again = train(["-m", "algo=bc", "algo.lr=1e-3", f"hydra.sweep.dir={tmp_path}/sweep"], warm)
     assert "0 done, 1 kept as finished, 0 failed" in again.stdout + again.stderr
     assert not list((tmp_path / "sweep").glob(".multirun-*"))  # the status files are gone
+
+
+@pytest.mark.slow
+def test_checkpoints_between_evaluations_and_a_stop_change_nothing(data, tmp_path):
+    """checkpoint_every adds checkpoints inside an evaluation interval, stop_after_evals ends a
+    run early: a run killed between evaluations, resumed, stopped after its first evaluation and
+    continued ends exactly as one uninterrupted run."""
+    args = ["algo=bc", "algo.iterations=1600", "eval.num_evals=2"]
+    full = train(args + [f"hydra.run.dir={tmp_path}/full"], data)
+    assert full.returncode == 0, full.stderr
+    ref = json.loads((tmp_path / "full" / "results.json").read_text())
+    run_dir = tmp_path / "pieces"
+    proc = train(args + [f"hydra.run.dir={run_dir}", "checkpoint_every=100"], data, wait=False)
+    deadline = time.time() + 240
+    while not (run_dir / "checkpoint.pt").exists() and time.time() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    from algorithms.common import checkpoint
+    state = checkpoint.load(run_dir / "checkpoint.pt")
+    assert state["evaluations"] == [] and 0 < state["algo"]["step"] < 800, \
+        "the kill came after the first evaluation"
+    stopped = train(args + [f"hydra.run.dir={run_dir}", "checkpoint_every=100",
+                            "stop_after_evals=1"], data)
+    assert stopped.returncode == 0, stopped.stderr
+    said = stopped.stdout + stopped.stderr
+    assert "resuming" in said and "stopped after 1 of 2 evaluations" in said
+    assert not (run_dir / "results.json").exists()
+    rest = train(args + [f"hydra.run.dir={run_dir}"], data)
+    assert rest.returncode == 0, rest.stderr
+    got = json.loads((run_dir / "results.json").read_text())
+    strip = lambda r: [(e["step"], e["return_mean"], e["return_se"], e["other_mode"]["returns"])  # noqa: E731
+                       for e in r["evaluations"]]
+    assert strip(got) == strip(ref)
+
+
+@pytest.mark.slow
+def test_gail_checkpointing_every_iteration_trains_the_same(data, tmp_path):
+    args = ["algo=gail", "algo.iterations=4", "eval.num_evals=2"]
+    runs = {}
+    for name, extra in (("plain", []), ("every", ["checkpoint_every=1"])):
+        r = train(args + extra + [f"hydra.run.dir={tmp_path}/{name}"], data)
+        assert r.returncode == 0, r.stderr
+        runs[name] = json.loads((tmp_path / name / "results.json").read_text())
+    for key in ("evaluations", "collection"):
+        a, b = runs["plain"][key], runs["every"][key]
+        if key == "evaluations":
+            a, b = ([{k: v for k, v in e.items() if "wall" not in k} for e in x] for x in (a, b))
+            for e in a + b:
+                e["training"] = {k: v for k, v in e["training"].items() if "per_s" not in k}
+        assert a == b
+
+
+@pytest.mark.slow
+def test_reproduce_checks_a_record_on_this_machine(data, tmp_path):
+    run = tmp_path / "record"
+    assert train([f"hydra.run.dir={run}"], data).returncode == 0
+    cmd = [sys.executable, "-m", "sweeps.reproduce", str(run), "--work", str(tmp_path / "work")]
+    ok = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "matches the record" in ok.stdout and "bit-identical to the record" in ok.stdout
+    res = json.loads((run / "results.json").read_text())
+    res["evaluations"][0]["return_mean"] += 1e-9  # a record this code did not make
+    (run / "results.json").write_text(json.dumps(res))
+    bad = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 1 and "differs from the record's" in bad.stdout, bad.stdout
+    missing = subprocess.run([*cmd[:3], str(tmp_path / "none")], cwd=ROOT, capture_output=True,
+                             text=True)
+    assert missing.returncode == 2 and "results.json cannot be read" in missing.stderr

@@ -78,6 +78,12 @@ class Context:
         return contextlib.nullcontext()
 
 
+def check_one_mode(algo: "Algorithm", mode: str | None) -> None:
+    """For a policy that acts one way only: no mode may be asked for."""
+    if mode is not None:
+        raise ValueError(f"{algo.name} acts one way only; it has no acting mode {mode!r}")
+
+
 class _LearnsFromDemos:
     """`Algorithm.learns_from_demos`, read from the class's `Config`: its one home."""
 
@@ -102,11 +108,19 @@ class Algorithm:
         """Advance training to `step` (<= total_steps)."""
         raise NotImplementedError
 
-    def acting_policy(self):
+    def acting_policy(self, mode: str | None = None):
         """The acting policy: a `TensorDictModuleBase` that reads `observation` and writes
         `action` and has `reset(n, seeds)`: n rollouts, each with its own seed, so rollout i
-        draws the same numbers whatever n is (see `algorithms.common.policy.ActingPolicy`)."""
+        draws the same numbers whatever n is (see `algorithms.common.policy.ActingPolicy`).
+        `mode`: one of `action_modes()` (None: the protocol's, the first)."""
         raise NotImplementedError
+
+    def action_modes(self) -> tuple[str, ...]:
+        """How the policy can act, the protocol's way first: ("mean", "sample") or ("sample",
+        "mean") for a Gaussian policy (its `deterministic_eval` picks); () for a policy that
+        acts one way only. Evaluations measure the second mode beside the first
+        (`eval.other_mode`), so a policy that has learned but not converged shows."""
+        return ()
 
     def heldout(self, data, rows: torch.Tensor, streams, generator: torch.Generator) -> dict:
         """On held-out expert transitions `data[rows]` (`algorithms.common.validation`):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import torch
 
-from algorithms.common.base import Algorithm
+from algorithms.common.base import Algorithm, check_one_mode
 from algorithms.common.chunking import ChunkExecutor, window_indices
 from algorithms.common.data import GatherWindows, buffer_state, load_buffer_state, window_buffer
 from algorithms.common.normalizers import MinMax
@@ -123,7 +123,8 @@ class ChunkedImitator(Algorithm):
         self.streams = streams
         self.executor.reset(n)
 
-    def acting_policy(self) -> ActingPolicy:
+    def acting_policy(self, mode: str | None = None) -> ActingPolicy:
+        check_one_mode(self, mode)
         return ActingPolicy(self.executor, self.device, reset=self.reset_episodes)
 
     # ---------------------------------------------------------------------- state

@@ -100,7 +100,35 @@ def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = 
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
              "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-             "training", "validation", "device")
+             "training", "validation", "device", "mode", "other_mode", "collection")
+OTHER_MODE_KEYS = ("return_mean", "return_se", "success_rate", "returns", "lengths", "successes",
+                   "wall_s")
+# the true outcome of a training collection's episodes, logged by GAIL and DAgger every iteration
+TRUTH_KEYS = ("collect/true_return_mean", "collect/true_length_mean", "collect/true_success_rate")
+
+
+def collection_truth(batch) -> dict:
+    """The true env outcome of a training collection (rollouts, T): each row's first episode
+    (a row starts at a reset; an episode that ends early is followed by another, cut off by
+    the batch), before any learned reward replaces the env's: mean return, mean length and
+    success rate over the rows."""
+    done = batch["next", "done"].reshape(batch.shape).bool()
+    reward = batch["next", "reward"].reshape(batch.shape).double()
+    success = batch["next", "success"].reshape(batch.shape).bool()
+    rows, steps = batch.shape
+    ended = done.any(-1)
+    first = torch.where(ended, done.int().argmax(-1), torch.full_like(ended, steps - 1, dtype=torch.long))
+    within = torch.arange(steps)[None] <= first[:, None]
+    return {TRUTH_KEYS[0]: float((reward * within).sum(-1).mean()),
+            TRUTH_KEYS[1]: float((first + 1).double().mean()),
+            TRUTH_KEYS[2]: float((success[torch.arange(rows), first] & ended).double().mean())}
+
+
+def other_mode_record(mode: str, evaluation: dict) -> dict:
+    """What an evaluation keeps of the same rollouts acted in the policy's other mode."""
+    out = {"mode": mode, **{k: evaluation[k] for k in OTHER_MODE_KEYS}}
+    out["return_se"] = json_number(out["return_se"])
+    return out
 ROLLOUT_KEYS = ("eval_index", "returns", "lengths", "successes")  # per rollout, for the best
 
 

@@ -18,6 +18,24 @@ from algorithms.common.policy import ActingPolicy, in_blocks
 from algorithms.common.validation import mean_action_nll
 from bimanual.seeding import Purpose, RolloutStreams
 
+MODES = ("mean", "sample")
+
+
+def gaussian_modes(deterministic_eval: bool) -> tuple[str, str]:
+    """A Gaussian policy's two acting modes, the protocol's first."""
+    return MODES if deterministic_eval else MODES[::-1]
+
+
+def gaussian_action(mean: torch.Tensor, log_std: torch.Tensor, streams: RolloutStreams,
+                    mode: str) -> torch.Tensor:
+    """The mean, or a sample with each rollout's own noise."""
+    if mode == "mean":
+        return mean
+    if mode != "sample":
+        raise ValueError(f"acting mode {mode!r}; valid: {', '.join(MODES)}")
+    streams.check(mean.shape[0])
+    return mean + streams.step_normal(mean.shape[-1]) * log_std.exp()
+
 
 class GaussianImitator(Algorithm):
     """Subclasses call `_build_policy` with the observations that fit the normaliser."""
@@ -39,13 +57,11 @@ class GaussianImitator(Algorithm):
         self.opt.step()
         return nll.detach()
 
-    def sample_action(self, obs: torch.Tensor, streams: RolloutStreams) -> torch.Tensor:
-        """The acting policy's action: the mean, or a sample with each rollout's own noise."""
+    def sample_action(self, obs: torch.Tensor, streams: RolloutStreams,
+                      mode: str | None = None) -> torch.Tensor:
+        """The acting policy's action in `mode` (None: the protocol's)."""
         mean = in_blocks(lambda o: self.net.act(self.norm(o), True), self.ctx.policy_block, obs)
-        if self.cfg.deterministic_eval:
-            return mean
-        streams.check(obs.shape[0])
-        return mean + streams.step_normal(self.ctx.act_dim) * self.net.log_std.exp()
+        return gaussian_action(mean, self.net.log_std, streams, mode or self.action_modes()[0])
 
     def heldout(self, data, rows, streams, generator) -> dict:
         obs = data["observation"][rows].float().to(self.device)
@@ -55,8 +71,12 @@ class GaussianImitator(Algorithm):
                 "baseline_loss": mean_action_nll(act, self.ctx.dataset.data["action"]),
                 "log_std_mean": float(self.net.log_std.mean())}
 
-    def acting_policy(self) -> ActingPolicy:
-        acting = ActingPolicy(lambda obs: self.sample_action(obs, acting.streams), self.device)
+    def action_modes(self) -> tuple[str, ...]:
+        return gaussian_modes(self.cfg.deterministic_eval)
+
+    def acting_policy(self, mode: str | None = None) -> ActingPolicy:
+        acting = ActingPolicy(lambda obs: self.sample_action(obs, acting.streams, mode),
+                              self.device)
         return acting
 
     def acting_modules(self) -> dict:

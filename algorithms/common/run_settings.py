@@ -23,14 +23,15 @@ class ConfigError(ValueError):
 PRECISIONS = ("32", "tf32", "bf16")
 DEVICES = "auto | cpu | cuda | cuda:N"
 EVAL_STARTS = ("train", "val")
-INTEGER_KEYS = ("demos", "seed", "threads", "checkpoint_every", "eval.num_evals", "eval.rollouts", "eval.workers",
+INTEGER_KEYS = ("demos", "seed", "threads", "checkpoint_every", "stop_after_evals", "eval.num_evals", "eval.rollouts", "eval.workers",
                 "eval.policy_block", "eval.val_rows", "eval.horizon", "eval.train_horizon")
 # keys that may change between a run and its resume (a GPU run may resume on a CPU)
-RESUMABLE_KEYS = ("threads", "logger", "progress", "device", "checkpoint_every")
+RESUMABLE_KEYS = ("threads", "logger", "progress", "device", "checkpoint_every",
+                  "stop_after_evals")
 # settings added after runs were already on disk, with the value that behaves as those runs
 # did: a saved config without them still matches when they have this value
 ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1, ("eval", "save_all_rollouts"): False,
-                  ("data", "max_attempts"): None}
+                  ("data", "max_attempts"): None, ("eval", "other_mode"): False}
 
 
 def check_device_name(name: str) -> None:
@@ -75,6 +76,9 @@ def check_config(cfg: DictConfig) -> AlgoConfig:
         raise ConfigError(f"precision={cfg.precision!r}; valid: {', '.join(PRECISIONS)}")
     if cfg.threads < 1:
         raise ConfigError(f"threads={cfg.threads} must be >= 1")
+    if cfg.stop_after_evals < 0:
+        raise ConfigError(f"stop_after_evals={cfg.stop_after_evals} must be >= 0 (0: run to the "
+                          f"end)")
     if cfg.checkpoint_every < 0:
         raise ConfigError(f"checkpoint_every={cfg.checkpoint_every} must be >= 0 (training steps "
                           f"between extra checkpoints; 0: checkpoint at evaluations only)")

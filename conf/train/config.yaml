@@ -19,6 +19,7 @@ threads: 1        # torch CPU threads per run (CPU only)
 device: auto      # auto (CUDA if available) | cpu | cuda | cuda:N; simulation on CPU
 precision: "32"   # 32 (fp32) | tf32 (TF32 matmuls on CUDA) | bf16 (autocast: ACT, Diffusion)
 progress: true    # one progress bar for the whole run, with its ETA
+stop_after_evals: 0  # end after this many evaluations, checkpoint kept (the same command without it continues); 0: run to the end
 checkpoint_every: 0  # also checkpoint every N training steps (the algorithm's unit) between evaluations; 0: at evaluations only
 run_tag: ""       # optional label; part of the run directory
 study: null       # set by hparams_search=<algo>: the Optuna study this run is a trial of
@@ -44,6 +45,7 @@ eval:
   starts: train        # train: original demos of the training split (the paper) | val: held out
   horizon: ${env.task.eval_horizon}
   train_horizon: ${env.task.train_horizon}   # horizon of training rollouts (DAgger)
+  other_mode: true     # also evaluate a Gaussian policy's other action mode (mean <-> sample) on the same starts and streams, reported beside the protocol's (which alone picks the best evaluation): doubles BC's, DAgger's and GAIL's evaluation time
   save_best_rollouts: true
   save_all_rollouts: false  # true: every evaluation's rollouts too, rollouts/eval<k>.npz (sweeps.failures --eval k)
   video: false         # true: when the run ends, record the best evaluation's first rollout (video.py)
@@ -57,7 +59,7 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [algo, env, demos, seed, run_tag, experiment, budget, threads, progress, device, logger, checkpoint_every,
+        exclude_keys: [algo, env, demos, seed, run_tag, experiment, budget, threads, progress, device, logger, checkpoint_every, stop_after_evals,
                        data.root, data.originals, data.workers, data.lock_timeout_s]
   run:
     dir: outputs/runs/${algo.name}/${env.name}/${budget}/demos${demos}_seed${seed}${suffix:${run_tag}}${suffix:${hydra:job.override_dirname}}
