@@ -165,6 +165,13 @@ def _relative(c: Campaign, j: Job) -> Path:
     return j.run_dir.relative_to(c.runs_root)
 
 
+def made_pinned(results: dict) -> bool:
+    """A record counts as the benchmark's only when every session that trained it ran with
+    pinned CPU numerics (records from before the pin are remade)."""
+    code = results.get("code") or []
+    return bool(code) and all((v.get("numerics") or {}).get("pinned") for v in code)
+
+
 def measure(c: Campaign, jobs: list[Job]) -> None:
     """Each job's state and measured wall time, from its run directory (or, missing there,
     from a carried checkpoint)."""
@@ -179,16 +186,19 @@ def measure(c: Campaign, jobs: list[Job]) -> None:
             j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
             continue
         record = c.records / _relative(c, j) / "results.json"
-        if record.exists():  # finished on another machine; its record is committed
-            r = json.loads(record.read_text())
+        r = json.loads(record.read_text()) if record.exists() else None
+        if r is not None and made_pinned(r):  # finished on another machine; record committed
             j.state, j.evals_done = "done", len(r["evaluations"])
             j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
             j.detail = "record only"
             continue
+        if r is not None:  # kept until the run made again replaces it
+            j.detail = "record predates pinned numerics: remade"
         ckpt = j.run_dir / "checkpoint.pt"
         if not ckpt.exists():
             ckpt = c.checkpoints / _relative(c, j) / "checkpoint.pt"
-            j.detail = "carried checkpoint" if ckpt.exists() else ""
+            if ckpt.exists():
+                j.detail = "carried checkpoint"
         if ckpt.exists():
             state = torch.load(ckpt, map_location="cpu", weights_only=False)
             evs = state["evaluations"]

@@ -65,10 +65,17 @@ def test_a_committed_record_counts_as_done_on_a_new_machine(smoke_campaign):
     campaign.resolve_run_dirs(c, jobs)
     rec = c.records / jobs[0].run_dir.relative_to(c.runs_root)
     rec.mkdir(parents=True)
+    pinned = [{"numerics": {"pinned": True}}]
     (rec / "results.json").write_text(json.dumps({"evaluations": _evaluations([1, 1]),
-                                                  "train_wall_s": 2.0}))
+                                                  "train_wall_s": 2.0, "code": pinned}))
     j = campaign.plan(c)[0]
     assert j.state == "done" and j.detail == "record only" and j.wall_s == 4.0
+    # a record from before the pinned CPU numerics (or one session of it unpinned) is remade
+    for code in ([], [{"commit": "a"}], pinned + [{"numerics": {"pinned": False}}]):
+        (rec / "results.json").write_text(json.dumps({"evaluations": _evaluations([1, 1]),
+                                                      "train_wall_s": 2.0, "code": code}))
+        j = campaign.plan(c)[0]
+        assert j.state == "not started" and "predates pinned numerics" in j.detail
 
 
 def test_checkpoints_are_carried_out_and_back(smoke_campaign):

@@ -448,8 +448,9 @@ def test_gail_checkpointing_every_iteration_trains_the_same(data, tmp_path):
         a, b = runs["plain"][key], runs["every"][key]
         if key == "evaluations":
             a, b = ([{k: v for k, v in e.items() if "wall" not in k} for e in x] for x in (a, b))
-            for e in a + b:
+            for e in a + b:  # what a clock measured differs; what was computed may not
                 e["training"] = {k: v for k, v in e["training"].items() if "per_s" not in k}
+                e["other_mode"] = {k: v for k, v in e["other_mode"].items() if k != "wall_s"}
         assert a == b
 
 
