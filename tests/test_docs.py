@@ -216,7 +216,7 @@ def test_the_readmes_smoke_output_is_what_the_code_prints(tmp_path):
     from helpers import train
 
     shown = readme_smoke_lines()
-    assert len(shown) == 2
+    assert len(shown) == 4  # two evaluations, each in both action modes
     r = train([f"hydra.run.dir={tmp_path}/run"], tmp_path)
     assert r.returncode == 0, r.stderr
     # the progress bar shares the terminal line: find the log lines anywhere in the output
