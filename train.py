@@ -156,7 +156,10 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     algo = base.build(algo_cfg, ctx)
     policy = algo.acting_policy()
     schedule = evaluation_steps(algo.total_steps, int(cfg.eval.num_evals))
-    state = checkpoint.load(ckpt_path)
+    try:
+        state = checkpoint.load(ckpt_path)
+    except checkpoint.CheckpointError as err:
+        raise ConfigError(str(err)) from None
     evaluations, train_wall, code = [], 0.0, []
     if state is not None:
         algo.load_state_dict(state["algo"])

@@ -123,7 +123,7 @@ def through_bytes(obj):
     buf = io.BytesIO()
     torch.save(obj, buf)
     buf.seek(0)
-    return torch.load(buf, map_location="cpu", weights_only=False)
+    return torch.load(buf, map_location="cpu", weights_only=True)
 
 
 def check_one(name: str, device: torch.device, steps: int, tiny: bool) -> dict:

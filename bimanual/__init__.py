@@ -57,10 +57,12 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
     """
     import torch
 
+    from bimanual import cpu_numerics
     from bimanual.course import OriginalDemo, load_demos
     from bimanual.demos import default_start_demos
     from bimanual.env import BimanualEnv
 
+    cpu_numerics.warn_once()
     if isinstance(noise, EnvConfig):
         cfg = validate_env_config(noise)
         if overrides or scene:

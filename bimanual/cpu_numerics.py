@@ -147,6 +147,17 @@ def problems(st: dict | None = None) -> list[str]:
     return found
 
 
+_WARNED: list[str] = []
+
+
+def warn_once() -> None:
+    """`warn_if_unpinned` the first time a process makes an env (a library user's script that
+    imported numpy before bimanual learns it here)."""
+    if not _WARNED:
+        _WARNED.append("done")
+        warn_if_unpinned()
+
+
 def warn_if_unpinned(what: str = "this process") -> list[str]:
     """Print one line per problem (to stderr); returns them."""
     found = state()["problems"]

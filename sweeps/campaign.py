@@ -175,7 +175,7 @@ def made_pinned(results: dict) -> bool:
 def measure(c: Campaign, jobs: list[Job]) -> None:
     """Each job's state and measured wall time, from its run directory (or, missing there,
     from a carried checkpoint)."""
-    import torch
+    from algorithms.common import checkpoint
 
     for j in jobs:
         j.busy = run_folder_busy(j.run_dir)
@@ -200,7 +200,7 @@ def measure(c: Campaign, jobs: list[Job]) -> None:
             if ckpt.exists():
                 j.detail = "carried checkpoint"
         if ckpt.exists():
-            state = torch.load(ckpt, map_location="cpu", weights_only=False)
+            state = checkpoint.load(ckpt)
             evs = state["evaluations"]
             j.state, j.evals_done = "partial", len(evs)
             j.wall_s = float(state["train_wall_s"]) + sum(float(e["wall_s"]) for e in evs)

@@ -123,7 +123,7 @@ def test_dagger_resumes_with_its_aggregate(demos, cfg):
     torch.save(a.state_dict(), saved)
     saved.seek(0)
     b = _dagger(demos, cfg, horizon=20, rounds=2)
-    b.load_state_dict(torch.load(saved, weights_only=False))
+    b.load_state_dict(torch.load(saved, weights_only=True))
     assert len(b.buffer) == len(a.buffer) == 40
     for algo in (a, b):
         torch.manual_seed(0)

@@ -101,7 +101,7 @@ def test_checkpoint_reloads_to_the_same_actions_and_training(name, cfg):
     saved = io.BytesIO()  # through bytes, as a checkpoint file (no shared tensors)
     torch.save(a.state_dict(), saved)
     saved.seek(0)
-    b.load_state_dict(torch.load(saved, weights_only=False))
+    b.load_state_dict(torch.load(saved, weights_only=True))
     obs = np.random.default_rng(0).normal(size=(3, 36))
     assert np.allclose(repeated_actions(a, obs, 5, seed=5), repeated_actions(b, obs, 5, seed=5),
                        atol=1e-6)

@@ -136,7 +136,7 @@ def test_gail_iteration_learns_and_resumes_exactly(demos, cfg):
         saved.seek(0)
         b = _gail(demos, cfg)
         try:
-            b.load_state_dict(torch.load(saved, weights_only=False))
+            b.load_state_dict(torch.load(saved, weights_only=True))
             for algo in (a, b):
                 torch.manual_seed(0)
                 algo.train_until(2)

@@ -261,7 +261,7 @@ def test_checkpoint_round_trip_gives_the_same_actions_and_training():
     saved = io.BytesIO()  # through bytes, as a checkpoint file
     torch.save(a.state_dict(), saved)
     saved.seek(0)
-    b.load_state_dict(torch.load(saved, weights_only=False))
+    b.load_state_dict(torch.load(saved, weights_only=True))
     assert b.step == 2 and b.lr_sched.last_epoch == 2
     obs = np.random.default_rng(0).normal(size=(3, 3))
     assert np.allclose(repeated_actions(a, obs, 3, seed=5), repeated_actions(b, obs, 3, seed=5),
@@ -269,7 +269,7 @@ def test_checkpoint_round_trip_gives_the_same_actions_and_training():
     # the normalisers are state too: a checkpoint acts the same beside other data
     saved.seek(0)
     c = make("ibc", TINY, context(EpisodesDataset(lengths=(3, 4))))
-    c.load_state_dict(torch.load(saved, weights_only=False))
+    c.load_state_dict(torch.load(saved, weights_only=True))
     assert np.allclose(repeated_actions(a, obs, 3, seed=5), repeated_actions(c, obs, 3, seed=5),
                        atol=1e-6)
     # minibatch sampler, generator (Langevin negatives), optimiser and LR schedule are state

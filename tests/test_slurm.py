@@ -156,7 +156,7 @@ def test_a_preempted_job_is_requeued_and_resumes_from_its_checkpoint(data, tmp_p
     assert proc.returncode == 0, out + logs
     assert "this job is preempted" in logs and "Requeued job" in logs, logs
     assert f"resuming {run} at step 200 (1 evaluations done)" in logs, logs
-    assert logs.count("eval 1/2 at step 200") == 1 and logs.count("eval 2/2 at step 400") == 1
+    assert logs.count("eval 1/2 at step 200:") == 1 and logs.count("eval 2/2 at step 400:") == 1
     res = json.loads((run / "results.json").read_text())
     assert [e["step"] for e in res["evaluations"]] == [200, 400]
     assert job_processes(sweep) == []

@@ -109,7 +109,7 @@ def test_a_stored_evaluation_that_does_not_reproduce_says_why(data, tmp_path):
     r = train(["algo=bc", f"hydra.run.dir={tmp_path}/run"], data)
     assert r.returncode == 0, r.stdout + r.stderr
     best = tmp_path / "run" / "best.pt"
-    state = torch.load(best, weights_only=False)
+    state = torch.load(best, weights_only=True)
     assert state["code"] == [provenance.code_version()]
     state["evaluation"]["returns"][0] += 1.0  # a stored number this code does not make
     torch.save(state, best)

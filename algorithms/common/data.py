@@ -70,15 +70,23 @@ def sample_minibatches(rb: TensorDictReplayBuffer, k: int, batch_size: int,
 
 def buffer_state(rb: TensorDictReplayBuffer, generator: torch.Generator,
                  with_data: bool = False) -> dict:
+    """The buffer's sampler and generator and, `with_data`, its rows as plain tensors (a
+    checkpoint holds data only: `algorithms.common.checkpoint`)."""
     state = {"sampler": rb._sampler.state_dict(), "generator": generator.get_state()}
     if with_data:
-        state["data"] = rb[:len(rb)].cpu() if len(rb) else None
+        state["data"] = rb[:len(rb)].cpu().to_dict() if len(rb) else None
+        state["rows"] = len(rb)
     return state
 
 
 def load_buffer_state(rb: TensorDictReplayBuffer, generator: torch.Generator, state: dict) -> None:
     if state.get("data") is not None:
+        data = state["data"]
+        if isinstance(data, dict):
+            from tensordict import TensorDict
+
+            data = TensorDict(data, batch_size=[state["rows"]])
         rb.empty()
-        rb.extend(state["data"])
+        rb.extend(data)
     rb._sampler.load_state_dict(state["sampler"])
     generator.set_state(state["generator"])

@@ -114,8 +114,10 @@ def collection_truth(batch) -> dict:
     success rate over the rows."""
     done = batch["next", "done"].reshape(batch.shape).bool()
     reward = batch["next", "reward"].reshape(batch.shape).double()
-    success = batch["next", "success"].reshape(batch.shape).bool()
     rows, steps = batch.shape
+    # an env without the task's success flag (a synthetic one, gpu_check's) counts none
+    success = batch.get(("next", "success"), torch.zeros(rows, steps, 1, dtype=torch.bool))
+    success = success.reshape(batch.shape).bool()
     ended = done.any(-1)
     first = torch.where(ended, done.int().argmax(-1), torch.full_like(ended, steps - 1, dtype=torch.long))
     within = torch.arange(steps)[None] <= first[:, None]

@@ -27,8 +27,8 @@ def load_run(run_dir: Path, ckpt: str):
     run_cfg = OmegaConf.load(cfg_path)
     try:
         state = checkpoint.load(ckpt_path)
-    except Exception as err:  # noqa: BLE001 - any unreadable file is the same problem
-        raise ConfigError(f"{ckpt_path} cannot be read ({type(err).__name__}: {err})") from err
+    except checkpoint.CheckpointError as err:  # already names the file and the fix
+        raise ConfigError(str(err)) from None
     if ckpt == "best":
         if state.get("algorithm") != run_cfg.algo.name:
             raise ConfigError(f"{ckpt_path} holds a {state.get('algorithm')!r} policy but "
