@@ -27,6 +27,16 @@ from bimanual.files import atomic_dir
 
 FORMAT_VERSION = 1
 SPLITS = ("train", "val")
+# metadata about how the data was made (which commit, how long, which CPU kernels), not what
+# it is: left out of the dataset's identity, so the same data made elsewhere is the same data
+PROVENANCE_KEYS = ("code_version", "summary", "numerics", "checksum", "meta_checksum")
+
+
+def meta_checksum(meta: dict) -> str:
+    """sha256 over the metadata that defines the dataset (episode lengths, returns, seeds,
+    config, ...): an edited meta.json is detected as an edited array file is."""
+    covered = {k: v for k, v in meta.items() if k not in PROVENANCE_KEYS}
+    return hashlib.sha256(json.dumps(covered, sort_keys=True).encode()).hexdigest()
 
 
 class DatasetError(ValueError):
@@ -142,6 +152,7 @@ def write_dataset(folder: Path, episodes: list[dict], meta: dict,
         td.memmap_(tmp / "data")
         meta = dict(meta, format_version=FORMAT_VERSION, n_episodes=len(episodes),
                     n_transitions=int(td.shape[0]), checksum=_checksum(tmp / "data"))
+        meta["meta_checksum"] = meta_checksum(meta)
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
         for name, text in (extra_files or {}).items():
             (tmp / name).write_text(text)
@@ -165,9 +176,13 @@ class ExpertDataset:
 
     def identity(self) -> dict:
         """What a result records of the data it was trained on: the config fingerprint and one
-        sha256 over the files' checksums (equal only for byte-identical data); `imported`:
-        true for data read in from elsewhere (courses or a LeRobot dataset), absent otherwise."""
+        sha256 over the files' checksums and the metadata's (equal only for byte-identical
+        data and metadata; datasets from before the metadata had a checksum: the files'
+        alone); `imported`: true for data read in from elsewhere (courses or a LeRobot
+        dataset), absent otherwise."""
         files = json.dumps(self.meta.get("checksum", {}), sort_keys=True).encode()
+        if self.meta.get("meta_checksum"):
+            files += self.meta["meta_checksum"].encode()
         return {"fingerprint": self.meta.get("fingerprint"),
                 "checksum": hashlib.sha256(files).hexdigest(),
                 "scene": scene_of(self.meta),
@@ -191,6 +206,9 @@ def load_dataset(folder: str | os.PathLike, n_episodes: int | None = None,
         meta = json.loads(meta_path.read_text())
     except json.JSONDecodeError as err:
         raise DatasetError(f"{meta_path} is corrupt ({err}); delete {folder} and regenerate") from err
+    if "meta_checksum" in meta and meta_checksum(meta) != meta["meta_checksum"]:
+        raise DatasetError(f"{meta_path} was edited: its metadata no longer matches its checksum "
+                           f"(meta_checksum); delete {folder} and regenerate it")
     if meta.get("format_version") != FORMAT_VERSION:
         raise DatasetError(f"{folder} has dataset format {meta.get('format_version')}, this code "
                            f"reads format {FORMAT_VERSION}; regenerate it with this code version")

@@ -94,6 +94,29 @@ def test_corruption_is_detected(built, tmp_path):
         load_dataset(copy)
 
 
+def test_edited_metadata_is_detected_and_changes_the_identity(built, tmp_path):
+    """An edited meta.json (an episode's length: another training set) is refused like an
+    edited array file; the identity covers the metadata, not where or by what it was made."""
+    import json
+    import shutil
+    _, root, _ = built
+    copy = tmp_path / "copy"
+    shutil.copytree(root / "reference" / "low_noise" / "train", copy)
+    meta = json.loads((copy / "meta.json").read_text())
+    before = load_dataset(copy).identity()
+    assert meta["meta_checksum"] and before["checksum"]
+    meta.update(code_version="elsewhere", numerics={"cpu": "another"})  # provenance only
+    (copy / "meta.json").write_text(json.dumps(meta))
+    assert load_dataset(copy).identity() == before
+    meta["lengths"][0] -= 1
+    (copy / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(DatasetError, match="meta.json was edited"):
+        load_dataset(copy)
+    meta["meta_checksum"] = __import__("bimanual.dataset").dataset.meta_checksum(meta)
+    (copy / "meta.json").write_text(json.dumps(meta))  # re-signed: loads, as other data
+    assert load_dataset(copy, verify=False).identity()["checksum"] != before["checksum"]
+
+
 @pytest.mark.slow
 def test_generation_is_deterministic_and_resumable(built, originals, tmp_path):
     cfg, root, _ = built

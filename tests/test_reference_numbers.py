@@ -10,7 +10,6 @@ the commit); `python tests/test_reference_numbers.py` prints the current values.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import sys
@@ -22,10 +21,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from helpers import train  # noqa: E402
 
 from bimanual import cpu_numerics  # noqa: E402
+from bimanual.dataset import load_dataset  # noqa: E402
 
 # repr() of every float: exact, and readable in a diff
 DATASET = {
-    "identity": "efbbf774201ab3e1bcbb793124f0402fcaf7aa9500a570091ea88ba055fd57c7",
+    "identity": "ba3e263d4c14803d73e211e980644b9c452f00952a1419a3fe02892369faac4d",
     "returns": ["71.69791709255335", "74.17155705921822"],
 }
 EVALUATIONS = {
@@ -54,9 +54,9 @@ def smoke(algo: str, root: Path, extra_env: dict | None = None) -> dict:
         os.environ.update(env_before)
     assert r.returncode == 0, r.stderr[-3000:]
     results = json.loads((root / f"run-{algo}" / "results.json").read_text())
-    meta = json.loads((root / "ds" / "reference" / "zero_noise" / "train" / "meta.json").read_text())
-    files = json.dumps(meta["checksum"], sort_keys=True).encode()
-    return {"identity": hashlib.sha256(files).hexdigest(),
+    folder = root / "ds" / "reference" / "zero_noise" / "train"
+    meta = json.loads((folder / "meta.json").read_text())
+    return {"identity": load_dataset(folder).identity()["checksum"],
             "returns": [repr(x) for x in meta["returns"]],
             "evaluations": [[repr(e["return_mean"]), repr(e["return_se"])]
                             for e in results["evaluations"]],
