@@ -29,7 +29,7 @@ FORMAT_VERSION = 1
 SPLITS = ("train", "val")
 # metadata about how the data was made (which commit, how long, which CPU kernels), not what
 # it is: left out of the dataset's identity, so the same data made elsewhere is the same data
-PROVENANCE_KEYS = ("code_version", "summary", "numerics", "checksum", "meta_checksum")
+PROVENANCE_KEYS = ("code_version", "summary", "numerics", "source", "checksum", "meta_checksum")
 
 
 def meta_checksum(meta: dict) -> str:

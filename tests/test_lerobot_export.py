@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("pyarrow")
 
-from bimanual import lerobot  # noqa: E402
+from bimanual import dataset, lerobot  # noqa: E402
 from bimanual.config import load_env_config  # noqa: E402
 from bimanual.course import OriginalDemo, load_demos, save_demos  # noqa: E402
 from bimanual.dataset import code_version, dataset_dir, load_dataset, write_dataset  # noqa: E402
@@ -167,8 +167,14 @@ def test_import_back_is_the_same_dataset_marked_imported(data, tmp_path):
     assert meta["source"]["format"] == "lerobot" and meta["source"]["exported_from"]["fingerprint"] \
         == src.meta["fingerprint"]
     assert meta["demo_seeds"] == [10, 11, 12]
-    # the same bytes (so the same checksum), recorded as imported
-    assert back.identity() == dict(src.identity(), imported=True)
+    # the same bytes, recorded as imported; the identity differs only through the metadata
+    # (an import's returns are summed from the stored float32 rewards; where it was imported
+    # from is provenance and left out)
+    assert back.meta["checksum"] == src.meta["checksum"]
+    assert {k: v for k, v in back.identity().items() if k != "checksum"} == dict(
+        {k: v for k, v in src.identity().items() if k != "checksum"}, imported=True)
+    moved = dict(back.meta, source=dict(back.meta["source"], path="/elsewhere"))
+    assert dataset.meta_checksum(moved) == back.meta["meta_checksum"]
     starts = load_demos(tmp_path / "orig" / "imported" / "train.npz")
     assert [d.seed for d in starts] == [10, 11, 12]
     np.testing.assert_array_equal(starts[2].grasp_state, fake_demo(12).grasp_state)
