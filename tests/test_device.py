@@ -22,7 +22,7 @@ def _through_bytes(state):
     buf = io.BytesIO()
     torch.save(state, buf)
     buf.seek(0)
-    return torch.load(buf, map_location="cpu", weights_only=False)
+    return torch.load(buf, map_location="cpu", weights_only=True)
 
 
 def test_cuda_is_refused_clearly_without_a_gpu():
