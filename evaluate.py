@@ -24,7 +24,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from algorithms.common.run_settings import (EVAL_STARTS, ConfigError, check_eval_workers,
-                                            check_run_folder)
+                                            check_label, check_run_folder)
 from bimanual import cli
 from bimanual.config import CONF_ROOT
 
@@ -35,6 +35,8 @@ def evaluate(cfg: DictConfig) -> dict:
         raise ConfigError(f"rollouts={cfg.rollouts} must be >= 1")
     if cfg.eval.starts is not None and str(cfg.eval.starts) not in EVAL_STARTS:
         raise ConfigError(f"eval.starts={cfg.eval.starts!r}; valid: {', '.join(EVAL_STARTS)}")
+    if cfg.name is not None:
+        check_label("name", cfg.name)
     check_run_folder(run_dir, str(cfg.ckpt))
     # the heavy libraries, now that the settings are known to work
     from algorithms.common.evaluation import describe, scheduled_evaluation

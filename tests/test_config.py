@@ -78,3 +78,18 @@ def test_config_files_carry_no_yaml_anchors():
     found = [f"{p.relative_to(conf)}: {ln.strip()}" for p in conf.rglob("*.yaml")
              for ln in p.read_text().splitlines() if re.search(r"(^|\s)[&*][A-Za-z_]\w*", ln.split("#")[0])]
     assert found == []
+
+
+@pytest.mark.parametrize("label,ok", [
+    ("smoke", True), ("lr=1e-4,b+2", True), ("a" * 64, True),
+    ("x/../../..", False), ("../up", False), ("/abs/path", False), ("a..b", False),
+    ("a" * 65, False), ("", False), ("sp ace", False), (".hidden", False),
+])
+def test_labels_that_name_files_are_never_paths(label, ok):
+    from algorithms.common.run_settings import ConfigError, check_label
+
+    if ok:
+        check_label("run_tag", label)
+    else:
+        with pytest.raises(ConfigError, match=r"run_tag=.* is not a label"):
+            check_label("run_tag", label)

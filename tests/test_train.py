@@ -315,6 +315,7 @@ def test_resume_after_kill_matches_uninterrupted_run(data, tmp_path):
     (["demos=3"], "holds 2"),
     (["env.controller.kp=25"], "another scene/controller/task/expert config"),
     (["eval.workers=3"], "eval.rollouts=2 must be a multiple of eval.workers=3"),
+    (["run_tag=x/../../.."], "run_tag='x/../../..' is not a label"),
 ])
 def test_bad_input_fails_before_training(override, msg, warm, tmp_path):
     r = train([*override, f"hydra.run.dir={tmp_path}/bad"], warm)
@@ -350,7 +351,8 @@ def test_reevaluation_elsewhere_and_bad_input(warm, tmp_path):
     snapshot = {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}
     for args, msg in ((["run=" + str(tmp_path / "none")], "none: no such directory"),
                       (["run=" + str(tmp_path)], "is a folder of runs (1 inside), not a run: pick one"),
-                      ([f"run={run}", "ckpt=middle"], "valid: best, last")):
+                      ([f"run={run}", "ckpt=middle"], "valid: best, last"),
+                      ([f"run={run}", "name=../../escape"], "name='../../escape' is not a label")):
         bad = evaluate(args)
         assert bad.returncode != 0 and msg in bad.stderr, bad.stderr
     other = tmp_path / "other"

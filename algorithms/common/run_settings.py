@@ -40,6 +40,18 @@ def check_device_name(name: str) -> None:
         raise ConfigError(f"device={name!r} is not a device; valid: {DEVICES}")
 
 
+LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9._,+=-]{0,63}")
+
+
+def check_label(key: str, value) -> None:
+    """A label that becomes part of a file or folder name (run_tag, evaluate.py's name): one
+    name, never a path, so nothing is written outside the place the command owns."""
+    text = str(value)
+    if not LABEL.fullmatch(text) or ".." in text:
+        raise ConfigError(f"{key}={text!r} is not a label: use up to 64 letters, digits and "
+                          f"._,+=- (starting with a letter or digit), no '/' and no '..'")
+
+
 def check_eval_workers(rollouts: int, workers: int) -> None:
     """Each evaluation process steps the same share of the rollouts."""
     if workers < 1:
@@ -59,6 +71,8 @@ def check_config(cfg: DictConfig) -> AlgoConfig:
     algo = typed_config(cfg.algo)
     if cfg.demos < 1:
         raise ConfigError(f"demos={cfg.demos} must be >= 1")
+    if str(cfg.run_tag):
+        check_label("run_tag", cfg.run_tag)
     if cfg.seed < 0:
         raise ConfigError(f"seed={cfg.seed} must be >= 0")
     for key in ("num_evals", "rollouts", "horizon"):
