@@ -5,19 +5,15 @@ numpy hands `@`, `np.dot`, `np.vecdot` and vector `np.linalg.norm` to OpenBLAS a
 `OPENBLAS_CORETYPE`, which some machines must set), and their sums come out in another order
 on another core type. Everything the scene, controller, task and expert multiply goes through
 here instead: `np.einsum` without path optimisation runs numpy's own sum-of-products loops
-(compiled for numpy's baseline, never dispatched by CPU, no BLAS), and the symmetric
-eigen-decomposition is a cyclic Jacobi in plain numpy. The sizes are tiny (3x3 rotations,
+(compiled for numpy's baseline, never dispatched by CPU, no BLAS), 3x3 rotations are written
+out, and the symmetric eigen-decomposition is a cyclic Jacobi in plain numpy. (The
+controller's J M^-1 J^T comes from MuJoCo's own `mju_mulMatMatT`, per simulation.) The sizes are tiny (3x3 rotations,
 12x13 Jacobians), so this costs little (`make bench` measures the env against the old path).
 `tests/test_linalg.py` checks that an expert episode reaches no BLAS or LAPACK symbol.
 """
 from __future__ import annotations
 
 import numpy as np
-
-
-def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a @ b for stacks of matrices (..., i, j) x (..., j, k), broadcasting the stacks."""
-    return np.einsum("...ij,...jk->...ik", a, b)
 
 
 def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -26,9 +26,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_products_match_numpy():
     rng = np.random.default_rng(0)
-    a, b = rng.normal(size=(4, 2, 12, 13)), rng.normal(size=(4, 2, 13, 12))
+    a = rng.normal(size=(4, 2, 12, 13))
     x, m = rng.normal(size=(4, 2, 13)), rng.normal(size=(13, 6))
-    np.testing.assert_allclose(linalg.matmul(a, b), a @ b, rtol=1e-12, atol=1e-12)
+    r, v = rng.normal(size=(4, 2, 1, 3, 3)), rng.normal(size=(4, 2, 5, 3))
+    np.testing.assert_allclose(linalg.rotate(r, v), (r @ v[..., None])[..., 0], rtol=1e-12,
+                               atol=1e-12)
     np.testing.assert_allclose(linalg.matvec(a, x), (a @ x[..., None])[..., 0], rtol=1e-12,
                                atol=1e-12)
     np.testing.assert_allclose(linalg.vecmat(x, m), x @ m, rtol=1e-12, atol=1e-12)
