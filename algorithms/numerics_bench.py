@@ -97,9 +97,7 @@ def main(argv=None) -> None:
     for r in range(args.rounds):
         for mode in MODES:
             print(f"round {r + 1}/{args.rounds}: {mode}", file=sys.stderr)
-            env = dict(os.environ, **{cpu_numerics.MODE_VARIABLE: mode})
-            for name in ("NPY_DISABLE_CPU_FEATURES", *cpu_numerics.FIXED):
-                env.pop(name, None)  # the child pins (or not) by itself
+            env = dict(cpu_numerics.without_pin(os.environ), **{cpu_numerics.MODE_VARIABLE: mode})
             out = subprocess.run([sys.executable, "-m", "algorithms.numerics_bench", "--child"],
                                  env=env, capture_output=True, text=True, check=True)
             runs[mode].append(json.loads(out.stdout.strip().splitlines()[-1]))

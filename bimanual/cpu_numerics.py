@@ -35,6 +35,7 @@ NUMPY_DISABLED = ("X86_V4", "AVX512_ICL", "AVX512_SPR")
 # torch's vectorised kernels, MKL's conditional numerical reproducibility, oneDNN's widest ISA
 FIXED = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "AVX2", "DNNL_MAX_CPU_ISA": "AVX2",
          "ONEDNN_MAX_CPU_ISA": "AVX2"}
+PIN_VARIABLES = ("NPY_DISABLE_CPU_FEATURES", *FIXED)  # what pin() sets
 RECORDED = ("NPY_DISABLE_CPU_FEATURES", "NPY_ENABLE_CPU_FEATURES", *FIXED,
             "OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "OMP_NUM_THREADS", MODE_VARIABLE)
 
@@ -61,6 +62,17 @@ def pin() -> None:
         os.environ["NPY_DISABLE_CPU_FEATURES"] = " ".join(dict.fromkeys(
             [*given, *NUMPY_DISABLED]))
     os.environ.update(FIXED)
+
+
+def without_pin(env: dict) -> dict:
+    """`env` without the pin's variables: a child started with it pins (or not) by itself."""
+    return {k: v for k, v in env.items() if k not in PIN_VARIABLES}
+
+
+def with_problems(st: dict, extra: list[str]) -> dict:
+    """A state record with more problems (e.g. worker processes'), `pinned` recomputed."""
+    found = list(dict.fromkeys(st["problems"] + extra))
+    return dict(st, problems=found, pinned=st["mode"] == PINNED and not found)
 
 
 def cpu_model() -> str:

@@ -143,11 +143,8 @@ def _work(job: dict) -> dict:
 
 def _numerics_record(results: list[dict]) -> dict:
     """This process's CPU numerics, not pinned if any worker's pin failed (named once each)."""
-    rec = cpu_numerics.state()
-    extra = [p for r in results for p in r.get("numerics_problems", [])]
-    rec["problems"] = list(dict.fromkeys(rec["problems"] + [f"a worker: {p}" for p in extra]))
-    rec["pinned"] = rec["mode"] == cpu_numerics.PINNED and not rec["problems"]
-    return rec
+    extra = [f"a worker: {p}" for r in results for p in r.get("numerics_problems", [])]
+    return cpu_numerics.with_problems(cpu_numerics.state(), extra)
 
 
 def ensure_dataset(cfg, split: str, n: int, root="data/datasets", originals="data/original",

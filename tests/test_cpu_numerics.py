@@ -15,8 +15,8 @@ STATE = "import json, bimanual; from bimanual import cpu_numerics as c; print(js
 
 
 def child(code: str, **env) -> subprocess.CompletedProcess:
-    base = {k: v for k, v in os.environ.items()
-            if k not in ("NPY_DISABLE_CPU_FEATURES", cpu_numerics.MODE_VARIABLE, *cpu_numerics.FIXED)}
+    base = cpu_numerics.without_pin(os.environ)
+    base.pop(cpu_numerics.MODE_VARIABLE, None)
     return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                           env={**base, **env}, timeout=120)
 

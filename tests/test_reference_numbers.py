@@ -43,9 +43,8 @@ def smoke(algo: str, root: Path, extra_env: dict | None = None) -> dict:
     gets none of the pin's variables from this process (which pinned itself): train.py must
     pin its own numerics."""
     env_before = dict(os.environ)
-    for name in ("NPY_DISABLE_CPU_FEATURES", *cpu_numerics.FIXED):
-        os.environ.pop(name, None)
-    os.environ.update(extra_env or {})
+    os.environ.clear()
+    os.environ.update(cpu_numerics.without_pin(env_before), **(extra_env or {}))
     try:
         r = train([f"algo={algo}", f"hydra.run.dir={root}/run-{algo}", "progress=false"], root,
                   timeout=900)
