@@ -1,13 +1,15 @@
 """Evaluate a saved policy of a training run again, exactly, in any environment.
 
-    python evaluate.py run=outputs/runs/bc/zero_noise/paper/demos200_seed0          # best.pt
+    python evaluate.py run=outputs/runs/bc/zero_noise/paper/demos200_seed0          # policy/
     python evaluate.py run=<run dir> ckpt=last rollouts=100                          # tighter CI
     python evaluate.py run=<run dir> env=high_noise                                  # transfer
     python evaluate.py run=<run dir> eval.starts=val seed=7 device=cpu
 
-The algorithm's acting policy is rebuilt from the run's own `config.yaml` and the checkpoint
-(`best.pt`: the policy of the best evaluation, the number every table reports;
-`checkpoint.pt`: the last one) and evaluated with `train.py`'s batched protocol. Evaluation k
+The algorithm's acting policy is rebuilt, with none of the training data, from the run's
+`policy/` (the policy of the best evaluation, the number every table reports: a safetensors
+file and its config) or `checkpoint.pt` (the last one), and evaluated with `train.py`'s
+batched protocol, from the run's evaluation starts (local original demos whose checksums are
+the run's, else regenerated from `starts.json`'s seeds). Evaluation k
 of seed S draws rollout i from the streams (S, EVALUATION, k, i) and (S, POLICY_SAMPLING, k, i),
 so with the run's seed, starts and level the stored evaluation is reproduced rollout for
 rollout, whatever the number of rollouts or processes: `rollouts=N` keeps the first
@@ -41,39 +43,38 @@ def evaluate(cfg: DictConfig) -> dict:
     # the heavy libraries, now that the settings are known to work
     from algorithms.common.evaluation import describe, scheduled_evaluation
     from algorithms.common.numerics import device_record
-    from algorithms.common.restore import restore_policy, why_not
-    from algorithms.common.run_data import start_demos
+    from algorithms.common.restore import compare, restore_policy
+    from algorithms.common.run_data import evaluation_starts
     from bimanual import make_env, provenance
     from bimanual.config import load_env_config
     from bimanual.files import write_json_atomic
 
-    algo, run_cfg, train_env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt),
-                                                                   cfg.device)
-    starts = str(cfg.eval.starts or run_cfg.eval.starts)
+    algo, run_cfg, train_env_cfg, stored = restore_policy(run_dir, str(cfg.ckpt), cfg.device)
+    starts_split = str(cfg.eval.starts or run_cfg.eval.starts)
     eval_env_cfg = (train_env_cfg if cfg.env is None else
                     load_env_config(str(cfg.env), scene=train_env_cfg.scene.variant))
-    demos = start_demos(run_cfg, train_env_cfg, dataset, starts)  # shared by all noise levels
     rollouts = int(cfg.rollouts or run_cfg.eval.rollouts)
     run_workers = int(run_cfg.eval.get("workers", 1))  # runs from before eval.workers: 1
     workers = int(cfg.eval.workers or run_workers)
     check_eval_workers(rollouts, workers)
-    env = make_env(eval_env_cfg, num_envs=rollouts, horizon=int(run_cfg.eval.horizon), demos=demos,
-                   progress=False, workers=workers)
-    device = algo.device
     seed = int(run_cfg.seed if cfg.seed is None else cfg.seed)
     k = int(stored.get("eval_index", 0))
+    # the starts are the same at every noise level: they come from the run's own demos
+    starts = evaluation_starts(run_cfg, train_env_cfg, run_dir, starts_split, seed, k, rollouts)
+    env = make_env(eval_env_cfg, num_envs=rollouts, horizon=int(run_cfg.eval.horizon),
+                   demos=starts.demos, progress=False, workers=workers)
+    device = algo.device
     try:
         ev = scheduled_evaluation(env, algo.acting_policy(), seed, k, keep_samples=False)
     finally:
         env.close()
     ev.update(step=algo.step, eval_index=k)
     # rollout i draws from its own streams: any rollout count or split keeps the stored ones
-    stored_returns, stored_lengths = stored.get("returns") or [], stored.get("lengths") or []
-    kept = min(rollouts, len(stored_returns))
-    same = (seed == int(run_cfg.seed) and starts == str(run_cfg.eval.starts)
-            and eval_env_cfg.name == train_env_cfg.name and kept > 0)
+    same = (seed == int(run_cfg.seed) and starts_split == str(run_cfg.eval.starts)
+            and eval_env_cfg.name == train_env_cfg.name and bool(stored.get("returns")))
     result = {"run": str(run_dir), "ckpt": str(cfg.ckpt), "algorithm": algo.name,
-              "trained_env": train_env_cfg.name, "env": eval_env_cfg.name, "eval_starts": starts,
+              "trained_env": train_env_cfg.name, "env": eval_env_cfg.name,
+              "eval_starts": starts_split, "starts_source": starts.source,
               "rollouts": rollouts, "workers": workers, "seed": seed, "device": str(device),
               "evaluation": describe(ev, per_rollout=True),
               "stored_evaluation": {k_: stored.get(k_) for k_ in ("step", "return_mean", "success_rate",
@@ -82,26 +83,14 @@ def evaluate(cfg: DictConfig) -> dict:
     result["code"] = provenance.code_version()
     result["device_record"] = device_record(device)
     if same:
-        result["compared_rollouts"] = kept
-        differing = [i for i in range(kept) if ev["returns"][i] != stored_returns[i]
-                     or ev["lengths"][i] != stored_lengths[i]]
-        result["reproduces_stored"] = not differing
-        result["differing_rollouts"] = differing
-        if differing:
-            result["largest_return_difference"] = max(
-                abs(ev["returns"][i] - stored_returns[i]) for i in differing)
-            result["why_not"] = why_not(stored, result["code"], result["device_record"])
-    name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts}_r{rollouts}_s{seed}"
+        result.update(compare(ev, stored, rollouts, starts, result["code"], result["device_record"]))
+    name = cfg.name or f"{cfg.ckpt}_{eval_env_cfg.name}_{starts_split}_r{rollouts}_s{seed}"
     out = run_dir / "eval" / f"{name}.json"
     out.parent.mkdir(exist_ok=True)
     write_json_atomic(out, result)
     print(f"{out}: return {ev['return_mean']:.2f} +- {ev['return_se']:.2f}, success "
-          f"{100 * ev['success_rate']:.0f}%" + (
-              f", the stored evaluation's first {kept} rollouts: " + (
-                  "bit-identical" if result["reproduces_stored"] else
-                  f"not bit-identical ({len(result['differing_rollouts'])} differ, return by "
-                  f"up to {result['largest_return_difference']:.3g})") if same else "")
-          + "".join(f"\n  (why not: {w})" for w in result.get("why_not", [])))
+          f"{100 * ev['success_rate']:.0f}%" + (f"; against the stored evaluation: {result['verdict']}"
+                                                if same else ""))
     return result
 
 

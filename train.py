@@ -25,9 +25,9 @@ import bimanual  # noqa: F401  (first: pins the CPU numerics before numpy and to
 import json
 import logging
 import multiprocessing as mp
-import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 # light imports only: `--help` and an impossible setting answer before torch, TorchRL or
@@ -68,28 +68,36 @@ log = logging.getLogger("train")
 
 # ----------------------------------------------------------------------------------- run
 def run(cfg: DictConfig) -> float:
-    with run_folder_lock(Path(HydraConfig.get().runtime.output_dir)):
+    from bimanual.files import sweep_temporaries
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    if (run_dir / run_folder_lock.LOCK_NAME).exists():
+        MADE_HERE.discard(run_folder_lock.LOCK_NAME)  # not this job's to remove
+    with run_folder_lock(run_dir):
+        # what a killed train.py of this folder left half-written (only its own train.py
+        # writes here, and this one holds the lock)
+        sweep_temporaries(run_dir, "*")
         return train_and_evaluate(cfg)
 
 
 def train_and_evaluate(cfg: DictConfig) -> float:
     # the heavy libraries, now that the settings are known to work
     import functools
-    import time
 
     import numpy as np
     import torch
 
-    from algorithms.common import base, checkpoint
+    from algorithms.common import base, checkpoint, policy_file
     from algorithms.common.evaluation import (TRUTH_KEYS, describe, evaluation_steps,
                                               other_mode_record, scheduled_evaluation)
-    from algorithms.common.loggers import Loggers, hparam_record
+    from algorithms.common.loggers import Loggers, cut_csv_logs, hparam_record
     from algorithms.common.numerics import configure, device_record, resolve_device
     from algorithms.common.progress import RunProgress
-    from algorithms.common.run_data import load_expert_data, load_heldout, start_demos
+    from algorithms.common.run_data import (STARTS_FILE, demo_tag, load_expert_data, load_heldout,
+                                            start_demos, starts_record)
     from algorithms.common.validation import validate
     from bimanual import make_env, provenance, seeding
-    from bimanual.files import atomic_write, write_json_atomic
+    from bimanual.files import atomic_write, write_json_atomic, write_text_atomic
     from bimanual.seeding import Purpose
 
     spawnable_start_method()
@@ -108,7 +116,8 @@ def train_and_evaluate(cfg: DictConfig) -> float:
         raise ConfigError(f"{run_dir} holds a finished run (results.json); it is never "
                           f"overwritten: pass run_tag=<label> for a new run or delete the folder")
     ckpt_path = run_dir / "checkpoint.pt"
-    if ckpt_path.exists():
+    check_run_folder_is_ours(run_dir)
+    if (run_dir / "config.yaml").exists():  # a run's folder: continued by its own settings only
         check_resumable(run_dir, cfg)
     device = resolve_device(str(cfg.device))
     if device.type == "cpu":
@@ -124,7 +133,10 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     eval_demos = start_demos(cfg, env_cfg, dataset, cfg.eval.starts)
     heldout = load_heldout(cfg, env_cfg, dataset)
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    write_text_atomic(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    # which original demos the evaluations start from: a re-evaluation needs no data
+    write_json_atomic(run_dir / STARTS_FILE, starts_record(
+        eval_demos, str(cfg.eval.starts), demo_tag(env_cfg, dataset, str(cfg.eval.starts))))
     name = f"{cfg.algo.name}-{env_cfg.name}-demos{cfg.demos}-seed{seed}"
     logger = Loggers(cfg, run_dir, name)
     last_training: dict = {}  # the algorithm's latest logged metrics, kept with each evaluation
@@ -162,11 +174,14 @@ def train_and_evaluate(cfg: DictConfig) -> float:
         raise ConfigError(str(err)) from None
     evaluations, train_wall, code = [], 0.0, []
     if state is not None:
+        if (run_dir / "best.pt").exists():  # a run begun before policy folders: its best, as data
+            policy_file.convert_legacy(run_dir, cfg)
         algo.load_state_dict(state["algo"])
         checkpoint.set_rng_state(state["rng"])
         evaluations, train_wall = state["evaluations"], state["train_wall_s"]
         collection.update(state.get("collection", {}))
         code = state.get("code", [])  # runs checkpointed before code was recorded: []
+        cut_csv_logs(run_dir, algo.step)  # what was logged after the checkpoint comes again
         log.info("resuming %s at step %d (%d evaluations done)", run_dir, algo.step, len(evaluations))
     if (version := provenance.code_version()) not in code:  # one record per code that trained it
         code.append(version)
@@ -229,8 +244,8 @@ def train_and_evaluate(cfg: DictConfig) -> float:
                                         **samples)
             best_so_far = max((e["return_mean"] for e in evaluations), default=-np.inf)
             if ev["return_mean"] > best_so_far:  # the policy behind the number tables report
-                checkpoint.save({"algorithm": cfg.algo.name, "acting": algo.acting_state_dict(),
-                                 "evaluation": ev, "code": list(code)}, run_dir / "best.pt")
+                policy_file.save_policy(run_dir / policy_file.FOLDER, algo,
+                                        describe(ev, per_rollout=True), code)
                 if samples is not None and cfg.eval.save_best_rollouts:
                     with atomic_write(run_dir / "best_rollouts.npz") as tmp:
                         np.savez(tmp, step=target, **samples)
@@ -315,12 +330,69 @@ def check_composed(cfg: DictConfig) -> None:
     validate_env_config(cfg.env)
 
 
+# what a job writes in its run folder before the run itself starts: Hydra's log, the lock
+JOB_FILES = ("train.log", run_folder_lock.LOCK_NAME)
+# besides them, what a multirun leaves in the folder of a job that failed (run again: redone)
+NOT_A_RUN = JOB_FILES + ("failed.json",)
+
+
+def check_run_folder_is_ours(run_dir: Path) -> None:
+    """A folder that holds no run (no config.yaml) but other things is someone else's: it is
+    never written into (its files could be overwritten, or mistaken for this run's)."""
+    if (run_dir / "config.yaml").exists():
+        return
+    if (run_dir / "checkpoint.pt").exists():
+        raise ConfigError(f"{run_dir} holds a checkpoint.pt without the config.yaml that made it, so "
+                          f"which settings wrote it cannot be told: it is not resumed; put its "
+                          f"config.yaml back, or give this run another folder")
+    other = sorted(p.name for p in run_dir.iterdir() if p.name not in NOT_A_RUN)
+    if other:
+        shown = ", ".join(other[:4]) + (", ..." if len(other) > 4 else "")
+        raise ConfigError(f"{run_dir} is not empty and holds no run of train.py (it has {shown}): "
+                          f"give the run an empty or new folder (hydra.run.dir=<dir> or "
+                          f"run_tag=<label>)")
+
+
+STARTED = time.time()  # this process's start: what a log begun after it is this job's
+
+
+def log_begun_by_this_job(path: Path) -> bool:
+    """Whether Hydra's log `path` was begun by this process (its first line's time is not
+    earlier): a log that was there before holds someone's history."""
+    import datetime
+
+    try:
+        with open(path) as f:
+            first = f.readline()
+        if not first:
+            return path.stat().st_mtime >= STARTED - 2.0
+        stamp = datetime.datetime.strptime(first[1:24], "%Y-%m-%d %H:%M:%S,%f").timestamp()
+    except (OSError, ValueError):
+        return False
+    return stamp >= STARTED - 2.0
+
+
+MADE_HERE = {run_folder_lock.LOCK_NAME}  # the job files this process created (train.log: see below)
+
+
 def remove_if_empty(run_dir: Path) -> None:
-    """A run folder that holds only Hydra's log of a job that failed before training (and the
-    run's lock file) is removed, so that it is never counted as an unfinished run."""
-    if run_dir.is_dir() and all(p.suffix == ".log" or p.name == run_folder_lock.LOCK_NAME
-                                for p in run_dir.iterdir()):
-        shutil.rmtree(run_dir, ignore_errors=True)
+    """After a job that failed before its run started: remove what this job wrote there
+    (Hydra's log if this process began it, the lock file if it made it), then the folder if
+    nothing else is in it, so that it is never counted as an unfinished run. Nothing else is
+    ever removed."""
+    if not run_dir.is_dir() or (run_dir / "config.yaml").exists():
+        return
+    ours = set(MADE_HERE)
+    if log_begun_by_this_job(run_dir / "train.log"):
+        ours.add("train.log")
+    for name in ours:
+        p = run_dir / name
+        if p.is_file() and not p.is_symlink():
+            p.unlink()
+    try:
+        run_dir.rmdir()  # only if empty
+    except OSError:
+        pass
 
 
 @cli.hydra_entry(CONF_DIR, "python train.py", __doc__, check=check_composed, groups=True)

@@ -1,6 +1,6 @@
 """Videos of a trained policy: evaluation rollouts of a training run, rendered offscreen.
 
-    python video.py run=outputs/runs/bc/zero_noise/paper/demos200_seed0      # 3 rollouts, best.pt
+    python video.py run=outputs/runs/bc/zero_noise/paper/demos200_seed0      # 3 rollouts, policy/
     python video.py run=<run dir> rollouts=1 camera=pegs ckpt=last max_steps=300
 
 The policy comes back through `algorithms.common.restore` (the one restore path) and is
@@ -46,24 +46,33 @@ def record_run(cfg: DictConfig) -> list[dict]:
     from algorithms.common.evaluation import scheduled_evaluation
     from algorithms.common.numerics import device_record
     from algorithms.common.restore import restore_policy, why_not
-    from algorithms.common.run_data import start_demos
+    from algorithms.common.run_data import evaluation_starts
     from bimanual import make_env, provenance
     from bimanual.video import frame_strip, write_png, write_video
 
-    algo, run_cfg, env_cfg, dataset, stored = restore_policy(run_dir, str(cfg.ckpt), cfg.device)
+    algo, run_cfg, env_cfg, stored = restore_policy(run_dir, str(cfg.ckpt), cfg.device)
     n, every = int(cfg.rollouts), int(cfg.every)
-    demos = start_demos(run_cfg, env_cfg, dataset, str(run_cfg.eval.starts))
-    horizon = int(cfg.max_steps or run_cfg.eval.horizon)
-    env = make_env(env_cfg, num_envs=n, horizon=horizon, demos=demos, progress=False)
     # the stored evaluation's streams (as evaluate.py): rollout i reproduces its rollout i
     seed, k = int(run_cfg.seed), int(stored.get("eval_index", 0))
+    starts = evaluation_starts(run_cfg, env_cfg, run_dir, str(run_cfg.eval.starts), seed, k, n)
+    horizon = int(cfg.max_steps or run_cfg.eval.horizon)
+    if every > horizon:
+        raise ConfigError(f"every={every} is more than the {horizon} steps a rollout has here "
+                          f"(max_steps / the run's eval.horizon): no frame would be kept; "
+                          f"use every<={horizon}")
+    env = make_env(env_cfg, num_envs=n, horizon=horizon, demos=starts.demos, progress=False)
+    cameras = env.cameras()
+    if str(cfg.camera) not in cameras:
+        env.close()
+        raise ConfigError(f"camera={cfg.camera!r} is not a camera of the scene; valid: "
+                          f"{', '.join(cameras)}")
 
     frames: list[list] = [[] for _ in range(n)]  # per rollout: (control step, frame)
     step = [0]
 
     def grab(_env_steps: int) -> None:
         step[0] += 1
-        if step[0] % every == 0:
+        if step[0] % every == 0 or step[0] == 1:  # the first step: no rollout without a frame
             for i in range(n):
                 frames[i].append((step[0], env.render(i, str(cfg.camera), int(cfg.width),
                                                       int(cfg.height))))
@@ -83,8 +92,13 @@ def record_run(cfg: DictConfig) -> list[dict]:
         png = write_png(out / f"{stem}_strip.png", frame_strip(clip, int(cfg.strip_frames)))
         written.append({"rollout": i, "return": ret, "success": ok, "length": ev["lengths"][i],
                         "frames": len(clip), "video": str(mp4), "strip": str(png)})
-        scored = (f"the scored evaluation's rollout {i}" if i < kept else
-                  f"a new rollout: the evaluation scored {len(stored_returns)}")
+        if horizon != int(run_cfg.eval.horizon):
+            scored = (f"the first {horizon} steps of the scored evaluation's rollout {i}, cut "
+                      f"short by max_steps: not the scored rollout" if i < kept else
+                      f"a new rollout, cut short by max_steps")
+        else:
+            scored = (f"the scored evaluation's rollout {i}" if i < kept else
+                      f"a new rollout: the evaluation scored {len(stored_returns)}")
         print(f"{mp4}: {len(clip)} frames at {fps} fps, return {ret:.2f}, "
               f"{'success' if ok else 'no success'} ({scored})")
     if n > kept and kept:

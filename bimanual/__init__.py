@@ -49,7 +49,8 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
     num_envs: step that many simulations in one env (batch_size [num_envs]); None: unbatched.
     horizon: "eval" (2400 steps), "train" (1600) or a step count.
     demos: original demos (list or `.npz` path) whose post-grasp states start the episodes;
-        default: a small cached pool generated on first use.
+        default: a small cached pool generated on first use. A None entry is a demo the env
+        was not given: drawing it fails (`bimanual.env.first_starts` says which are drawn).
     overrides: Hydra-style `key=value` strings on the env config, e.g. ["controller.kp=25"].
     expert_labels: add `expert_action` (the two-stage expert's noisy action) to every output.
     workers: step the num_envs simulations in that many processes (`bimanual.parallel`).
@@ -86,8 +87,9 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
         demos = default_start_demos(cfg, progress=progress)
     elif not isinstance(demos, (list, tuple)):
         demos = load_demos(demos)
-    if not all(isinstance(d, OriginalDemo) for d in demos):
-        raise TypeError("demos must be OriginalDemo objects or a path to an original-demo .npz")
+    if not all(d is None or isinstance(d, OriginalDemo) for d in demos):
+        raise TypeError("demos must be OriginalDemo objects (None for one the env may not draw) "
+                        "or a path to an original-demo .npz")
     if workers > 1:
         import functools
 

@@ -9,6 +9,7 @@ Lengths are metres, angles radians unless a name says `_deg`, masses kilograms.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import List, Optional
 
@@ -364,6 +365,8 @@ def _check_ranges(c: EnvConfig) -> None:
     need(c.num_start_states >= 1, "num_start_states", "must be >= 1")
     for name in ("action", "observation"):
         n = getattr(c.noise, name)
+        need(all(math.isfinite(x) for x in (n.rpy_deg, n.bias, *n.scale)), f"noise.{name}",
+             "must hold finite numbers (rpy_deg, bias, scale)")
         need(n.rpy_deg >= 0 and n.bias >= 0, f"noise.{name}", "rpy_deg and bias must be >= 0")
         need(len(n.scale) == 2 and n.scale[0] <= n.scale[1], f"noise.{name}.scale",
              "must be [low, high] with low <= high")

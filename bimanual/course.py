@@ -19,7 +19,9 @@ and the generation pipeline (`bimanual.demos`) can all use it.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +66,18 @@ class OriginalDemo:
         return np.stack([row[0:3], row[7:10]]), np.stack([row[3:7], row[10:14]])
 
 
+def demo_checksum(demo: OriginalDemo) -> str:
+    """sha256 of everything an episode started from `demo` depends on (course, start pose,
+    lift height, post-grasp state), as float64 bytes: two demos with the same checksum start
+    the same episodes bit for bit."""
+    h = hashlib.sha256()
+    for part in (demo.course, demo.start_pos, demo.start_quat, [demo.lift_height],
+                 demo.grasp_state if demo.grasp_state is not None else []):
+        h.update(np.ascontiguousarray(part, dtype=np.float64).tobytes())
+        h.update(b"|")
+    return h.hexdigest()
+
+
 def save_demos(demos: list[OriginalDemo], path: str | os.PathLike) -> None:
     """Write demos to one `.npz` atomically (temporary file, then rename)."""
     path = Path(path)
@@ -94,7 +108,7 @@ def load_demos(path: str | os.PathLike) -> list[OriginalDemo]:
     try:
         f = np.load(path, allow_pickle=False)
         f.files  # noqa: B018  (forces the zip directory to be read)
-    except (OSError, EOFError, ValueError) as err:
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile) as err:
         raise ValueError(f"{path} is not a readable original-demo file ({err}); "
                          f"delete it and generate it again") from err
     try:
@@ -114,6 +128,6 @@ def load_demos(path: str | os.PathLike) -> list[OriginalDemo]:
         return [OriginalDemo(int(seeds[i]), splits[i], f["start_pos"][i], f["start_quat"][i],
                              float(f["lift_height"][i]), None if states is None else states[i])
                 for i in range(len(lengths))]
-    except (OSError, EOFError, KeyError) as err:  # zip damage surfaces as these
+    except (OSError, EOFError, KeyError, zipfile.BadZipFile) as err:  # zip damage surfaces as these
         raise ValueError(f"{path} is not a readable original-demo file ({err}); "
                          f"delete it and generate it again") from err

@@ -34,7 +34,7 @@ from bimanual.config import CONF_ROOT, REPO_DIR, attempt_limit, load_env_config
 from bimanual.course import OriginalDemo, load_demos, save_demos  # also re-exported
 from bimanual.dataset import DatasetError, code_version, dataset_dir, generation_lock, write_dataset
 from bimanual.expert import PathInsertionExpert, PickupFailed, WaypointExpert, expert_episode
-from bimanual.files import atomic_write
+from bimanual.files import atomic_write, sweep_temporaries
 from bimanual.sim import Simulation
 from bimanual.stats import json_number, mean_se
 from bimanual.task import QuadInsert
@@ -191,6 +191,8 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
     out = dataset_dir(root, cfg.name, split, cfg.scene.variant)
     if out.exists():
         raise DatasetError(f"{out} already exists; load it, or delete it to regenerate")
+    if out.parent.is_dir():  # a killed writer's half-written folder (the lock is ours now)
+        sweep_temporaries(out.parent, split)
     fp_demo, fp_data = config_fingerprint(cfg), config_fingerprint(cfg, with_noise=True)
     tag = "imported" if imported is not None else fp_demo
     demo_dir = Path(originals) / tag / split

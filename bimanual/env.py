@@ -48,11 +48,24 @@ def validate_action(action: np.ndarray, batch: int) -> np.ndarray:
     return a
 
 
+def row_streams(seed: np.random.SeedSequence, row: int) -> list[np.random.SeedSequence]:
+    """Batch row `row`'s (start draws, noise) streams under `seed`: child `row` of `seed`, as
+    `seed.spawn` would make it, without changing `seed`."""
+    return np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, row)).spawn(2)
+
+
+def first_starts(seed: np.random.SeedSequence, rows: int, n_demos: int) -> list[int]:
+    """The demo each of `rows` rows starts its first episode from after `reseed(seed)`, out
+    of `n_demos`: what an evaluation's rollouts start from, known before any env is built."""
+    return [int(np.random.default_rng(row_streams(seed, i)[0]).integers(n_demos))
+            for i in range(rows)]
+
+
 class BimanualEnv(EnvBase):
     def __init__(self, cfg: EnvConfig, demos: list[OriginalDemo], num_envs: int | None = None,
                  horizon: int | None = None, seed: int | None = None, device: str = "cpu",
                  expert_labels: bool = False):
-        if not demos:
+        if not any(d is not None for d in demos):
             raise ValueError("BimanualEnv needs at least one original demo to start episodes from")
         batch = torch.Size([num_envs]) if num_envs else torch.Size([])
         super().__init__(device=device, batch_size=batch)
@@ -61,7 +74,9 @@ class BimanualEnv(EnvBase):
         self.n = num_envs or 1
         self.horizon = int(horizon or cfg.task.eval_horizon)
         base = Simulation(cfg.scene)
-        sizes = {len(d.grasp_state) for d in self.demos if d.grasp_state is not None}
+        # a None entry: a demo this env was not given (`run_data.evaluation_starts` gives only
+        # those an evaluation's rollouts start from); drawing it is an error
+        sizes = {len(d.grasp_state) for d in self.demos if d is not None and d.grasp_state is not None}
         if sizes - {base.state_size}:
             raise ValueError(f"these original demos' start states hold {sorted(sizes)} values, "
                              f"this scene ({cfg.scene.variant}) has {base.state_size}: they were "
@@ -110,9 +125,7 @@ class BimanualEnv(EnvBase):
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         self._start_rngs = []
         for i, noise in enumerate(self.batch.noises):
-            # child i of `ss`, as `ss.spawn` would make it, without changing `ss`
-            row = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, self.first_row + i))
-            start, noise_stream = row.spawn(2)
+            start, noise_stream = row_streams(ss, self.first_row + i)
             self._start_rngs.append(np.random.default_rng(start))
             noise.rng = np.random.default_rng(noise_stream)
         return seed
@@ -153,7 +166,12 @@ class BimanualEnv(EnvBase):
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict["_reset"].reshape(self.n).cpu().numpy()
         for i in np.flatnonzero(mask):
-            demo = self.demos[int(self._start_rngs[i].integers(len(self.demos)))]
+            index = int(self._start_rngs[i].integers(len(self.demos)))
+            demo = self.demos[index]
+            if demo is None:
+                raise ValueError(f"row {self.first_row + i} starts from original demo {index}, "
+                                 f"which this env was not given: give the run's whole set of "
+                                 f"original demos (its data) to roll out beyond the evaluation's")
             self._obs[i] = self.tasks[i].reset(demo)
             self._flags[i] = False
             if self.expert_labels:
@@ -189,6 +207,11 @@ class BimanualEnv(EnvBase):
         identity) and control steps whose OSC needed the singular-case pseudo-inverse."""
         return {"invalid_rotations": int(self.batch.invalid_rotations.sum()),
                 "singular_steps": self.batch.osc.singular_steps}
+
+    def cameras(self) -> list[str]:
+        """The scene's camera names (what `render` takes)."""
+        model = self.tasks[0].sim.physics.model
+        return [model.id2name(i, "camera") for i in range(model.ncam)] if model.ncam else []
 
     def render(self, index: int = 0, camera: str = "front", width: int | None = None,
                height: int | None = None) -> np.ndarray:

@@ -31,7 +31,8 @@ its layout, the fps choice and the import back are in `bimanual.lerobot`. It nee
 
 `n` exports the first n episodes (default: all). The output is written beside `out` under a
 temporary name and renamed into place when complete, so an `out` that exists is whole; an
-existing `out` is replaced only with overwrite=true.
+existing `out` is replaced only with overwrite=true, and a folder only when it is an export
+(its manifest `bimanual/source.json`): a folder of anything else is never replaced.
 
     python -m bimanual.export env=zero_noise format=robomimic out=exports/zero_noise.hdf5
     python -m bimanual.export env=high_noise format=lerobot n=50 out=exports/high_noise_lerobot
@@ -148,6 +149,10 @@ def export(env: str, out: str | os.PathLike, fmt: str = "robomimic", split: str 
         if out.exists() and not out.is_dir():
             raise ExportError(f"{out} is a file; format={fmt} writes a folder, e.g. "
                               f"{out.with_suffix('')}")
+        # only an export is replaced: its manifest (bimanual/source.json) says it is one
+        if out.is_dir() and any(out.iterdir()) and not (out / "bimanual" / "source.json").is_file():
+            raise ExportError(f"{out} is not an export of this project (no bimanual/source.json), "
+                              f"so overwrite=true does not replace it: choose another folder")
     elif out.is_dir():
         raise ExportError(f"{out} is a directory; give a file path, e.g. {out / f'{env}.hdf5'}")
     from bimanual.dataset import DatasetError, dataset_dir, load_dataset

@@ -28,7 +28,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_write", "write_text_atomic", "write_json_atomic", "atomic_dir", "temp_path"]
+__all__ = ["atomic_write", "write_text_atomic", "write_json_atomic", "atomic_dir", "temp_path",
+           "mark_made_by", "made_by", "check_replaceable", "NotOurs", "sweep_temporaries"]
 
 
 def temp_path(path: str | os.PathLike, suffix: str | None = None) -> Path:
@@ -113,3 +114,74 @@ def atomic_dir(path: str | os.PathLike, replace: bool = False) -> Iterator[Path]
             os.replace(tmp, path)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+# ------------------------------------------------------------------------ ownership
+MADE_BY = ".made-by"  # in a folder a tool writes whole: which tool made it
+
+
+class NotOurs(ValueError):
+    """A folder a tool would replace that it did not make."""
+
+
+def mark_made_by(folder: str | os.PathLike, tool: str) -> None:
+    """Mark `folder` (being built) as made by `tool`: only `tool` ever replaces it."""
+    (Path(folder) / MADE_BY).write_text(json.dumps({"tool": tool}))
+
+
+def made_by(folder: str | os.PathLike) -> str | None:
+    try:
+        return json.loads((Path(folder) / MADE_BY).read_text()).get("tool")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def check_replaceable(folder: str | os.PathLike, tool: str, setting: str = "out") -> None:
+    """`folder` may be replaced by `tool` only if it does not exist, is empty, or `tool` made
+    it (its marker says so): never a guess from the names of the files in it."""
+    folder = Path(folder)
+    if not folder.exists():
+        return
+    if not folder.is_dir():
+        raise NotOurs(f"{setting}={folder} is a file, not a folder: choose another path")
+    if any(folder.iterdir()) and made_by(folder) != tool:
+        raise NotOurs(f"{setting}={folder} holds files that {tool} did not write (it has no "
+                      f"{MADE_BY} marker of {tool}), so it is never replaced: choose another "
+                      f"folder, or empty it yourself")
+
+
+def sweep_temporaries(folder: str | os.PathLike, name: str, min_age_s: float = 0.0) -> list[Path]:
+    """Remove the temporaries that killed writers of `folder/name` left (`temp_path`'s
+    `.<name>.tmp-<pid>-<hex>...`): those whose process is gone here and that are at least
+    `min_age_s` old (a writer on another machine of a shared file system has a pid this one
+    cannot see: callers that hold no lock on `name` give an age). Called by the next job
+    that owns `name`."""
+    import time
+
+    import re
+
+    out = []
+    for tmp in Path(folder).glob(f".{name}.tmp-*"):  # name "*": every target in the folder
+        match = re.search(r"\.tmp-(\d+)-[0-9a-f]{8}", tmp.name)
+        try:
+            pid, age = int(match.group(1)), time.time() - tmp.lstat().st_mtime
+        except (AttributeError, OSError):
+            continue
+        if pid == os.getpid() or _alive(pid) or age < min_age_s:
+            continue
+        if tmp.is_dir() and not tmp.is_symlink():
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
+        out.append(tmp)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -22,9 +22,12 @@ def write_video(path: str | Path, frames, fps: int) -> Path:
 
     if len(frames) == 0:
         raise ValueError(f"{path}: no frames to write")
+    from bimanual.files import atomic_write
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimwrite(path, list(frames), fps=fps)
+    with atomic_write(path) as tmp:  # a killed writer leaves no short video under the name
+        imageio.mimwrite(tmp, list(frames), fps=fps)
     return path
 
 
@@ -39,9 +42,12 @@ def frame_strip(frames, n: int = 4) -> np.ndarray:
 def write_png(path: str | Path, image: np.ndarray) -> Path:
     import imageio
 
+    from bimanual.files import atomic_write
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    imageio.imwrite(path, image)
+    with atomic_write(path) as tmp:
+        imageio.imwrite(tmp, image)
     return path
 
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -102,6 +103,9 @@ class Campaign:
 
 
 def load_campaign(name: str) -> Campaign:
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", name) or ".." in name:
+        raise CampaignError(f"campaign {name!r} is not a campaign name: give the name of a file "
+                            f"in conf/campaign/ without .yaml (no '/' or '..')")
     path = CAMPAIGNS / f"{name}.yaml"
     if not path.exists():
         known = ", ".join(sorted(p.stem for p in CAMPAIGNS.glob("*.yaml"))) or "none"
@@ -125,6 +129,14 @@ def load_campaign(name: str) -> Campaign:
             raise CampaignError(f"{path}: group {i}'s estimate_h must be a number of hours > 0, "
                                 f"got {g['estimate_h']!r}")
     rel = lambda p: Path(p) if Path(p).is_absolute() else ROOT / p  # noqa: E731
+    folders = {k: rel(spec[k]).resolve() for k in ("records", "checkpoints")}
+    folders["runs_root"] = rel(spec.get("runs_root", "outputs/runs")).resolve()
+    for a, b in (("records", "checkpoints"), ("records", "runs_root"), ("checkpoints", "runs_root")):
+        x, y = folders[a], folders[b]
+        if x == y or x in y.parents or y in x.parents:
+            raise CampaignError(f"{path}: {a} ({spec.get(a, 'outputs/runs')}) and {b} "
+                                f"({spec.get(b, 'outputs/runs')}) overlap; each needs a folder of "
+                                f"its own (saving would replace one with the other)")
     return Campaign(name=name, experiment=str(spec["experiment"]), records=rel(spec["records"]),
                     checkpoints=rel(spec["checkpoints"]),
                     runs_root=rel(spec.get("runs_root", "outputs/runs")),
@@ -175,38 +187,54 @@ def made_pinned(results: dict) -> bool:
 def measure(c: Campaign, jobs: list[Job]) -> None:
     """Each job's state and measured wall time, from its run directory (or, missing there,
     from a carried checkpoint)."""
-    from algorithms.common import checkpoint
-
     for j in jobs:
         j.busy = run_folder_busy(j.run_dir)
-        res = j.run_dir / "results.json"
-        if res.exists():
-            r = json.loads(res.read_text())
-            j.state, j.evals_done = "done", len(r["evaluations"])
-            j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
-            continue
-        record = c.records / _relative(c, j) / "results.json"
-        r = json.loads(record.read_text()) if record.exists() else None
-        if r is not None and made_pinned(r):  # finished on another machine; record committed
-            j.state, j.evals_done = "done", len(r["evaluations"])
-            j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
-            j.detail = "record only"
-            continue
-        if r is not None:  # kept until the run made again replaces it
-            j.detail = "record predates pinned numerics: remade"
-        ckpt = j.run_dir / "checkpoint.pt"
-        if not ckpt.exists():
-            ckpt = c.checkpoints / _relative(c, j) / "checkpoint.pt"
-            if ckpt.exists():
-                j.detail = "carried checkpoint"
+        try:
+            _measure_one(c, j)
+        except (OSError, ValueError, KeyError, TypeError) as err:  # CheckpointError too
+            # one bad file costs its run, not the plan: named, and the others go on
+            j.state, j.detail = "failed", f"unreadable: {' '.join(str(err).split())[:200]}"
+
+
+def _measure_one(c: Campaign, j: Job) -> None:
+    """One job's state from its files (their errors go to the caller)."""
+    from algorithms.common import checkpoint
+
+    res = j.run_dir / "results.json"
+    if res.exists():
+        r = _read_json(res)
+        j.state, j.evals_done = "done", len(r["evaluations"])
+        j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
+        return
+    record = c.records / _relative(c, j) / "results.json"
+    r = _read_json(record) if record.exists() else None
+    if r is not None and made_pinned(r):  # finished on another machine; record committed
+        j.state, j.evals_done = "done", len(r["evaluations"])
+        j.wall_s = float(r["train_wall_s"]) + sum(float(e["wall_s"]) for e in r["evaluations"])
+        j.detail = "record only"
+        return
+    if r is not None:  # kept until the run made again replaces it
+        j.detail = "record predates pinned numerics: remade"
+    ckpt = j.run_dir / "checkpoint.pt"
+    if not ckpt.exists():
+        ckpt = c.checkpoints / _relative(c, j) / "checkpoint.pt"
         if ckpt.exists():
-            state = checkpoint.load(ckpt)
-            evs = state["evaluations"]
-            j.state, j.evals_done = "partial", len(evs)
-            j.wall_s = float(state["train_wall_s"]) + sum(float(e["wall_s"]) for e in evs)
-        elif (j.run_dir / "failed.json").exists():
-            j.state = "failed"
-            j.detail = json.loads((j.run_dir / "failed.json").read_text()).get("error", "")
+            j.detail = "carried checkpoint"
+    if ckpt.exists():
+        state = checkpoint.load(ckpt)
+        evs = state["evaluations"]
+        j.state, j.evals_done = "partial", len(evs)
+        j.wall_s = float(state["train_wall_s"]) + sum(float(e["wall_s"]) for e in evs)
+    elif (j.run_dir / "failed.json").exists():
+        j.state = "failed"
+        j.detail = _read_json(j.run_dir / "failed.json").get("error", "")
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except ValueError as err:
+        raise ValueError(f"{path} ({err})") from None
 
 
 def estimate(c: Campaign, jobs: list[Job]) -> None:
@@ -290,29 +318,51 @@ def plan_text(c: Campaign, jobs: list[Job], slots: int) -> str:
 
 
 # ------------------------------------------------------------------------------- running
+# what a carried checkpoint takes along: enough to resume, and the best policy so far
+CARRIED = ("checkpoint.pt", "config.yaml", "starts.json", "policy", "best.pt", "best_rollouts.npz")
 def carry_out(c: Campaign, jobs: list[Job]) -> list[Path]:
     """Copy each unfinished run's checkpoint and config (under `carry_max_mb`) into the
     campaign's checkpoints folder; a finished run's carried checkpoint is removed."""
-    from bimanual.files import atomic_write
+    from bimanual.files import atomic_dir, atomic_write
 
     copied = []
     for j in jobs:
         dest = c.checkpoints / _relative(c, j)
-        if (j.run_dir / "results.json").exists():
-            shutil.rmtree(dest, ignore_errors=True)
+        if (j.run_dir / "results.json").exists():  # finished: its carry goes, nothing else
+            drop_carry(dest)
             continue
         ckpt = j.run_dir / "checkpoint.pt"
         if not ckpt.exists() or ckpt.stat().st_size > c.carry_max_mb * 2 ** 20:
             continue
         dest.mkdir(parents=True, exist_ok=True)
-        for name in ("checkpoint.pt", "config.yaml", "best.pt", "best_rollouts.npz"):
+        for name in CARRIED:
             src = j.run_dir / name
-            if src.exists() and (not (dest / name).exists()
-                                 or (dest / name).read_bytes() != src.read_bytes()):
+            if src.is_dir():  # the policy folder: its files, replaced as a whole
+                if not all((dest / name / f.name).is_file() and
+                           (dest / name / f.name).read_bytes() == f.read_bytes() for f in src.iterdir()):
+                    with atomic_dir(dest / name, replace=True) as tmp:
+                        for f in src.iterdir():
+                            shutil.copyfile(f, tmp / f.name)
+            elif src.exists() and (not (dest / name).exists()
+                                   or (dest / name).read_bytes() != src.read_bytes()):
                 with atomic_write(dest / name) as tmp:
                     shutil.copyfile(src, tmp)
         copied.append(dest)
     return copied
+
+
+def drop_carry(dest: Path) -> None:
+    """Remove what `carry_out` put in `dest` (the CARRIED names), then `dest` if empty."""
+    for name in CARRIED:
+        p = dest / name
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        elif p.is_file():
+            p.unlink()
+    try:
+        dest.rmdir()
+    except OSError:
+        pass
 
 
 def carry_in(c: Campaign, j: Job) -> bool:
@@ -321,8 +371,11 @@ def carry_in(c: Campaign, j: Job) -> bool:
     if (j.run_dir / "checkpoint.pt").exists() or not (src / "checkpoint.pt").exists():
         return False
     j.run_dir.mkdir(parents=True, exist_ok=True)
-    for p in src.iterdir():
-        shutil.copyfile(p, j.run_dir / p.name)
+    for name in CARRIED:
+        if (src / name).is_dir():
+            shutil.copytree(src / name, j.run_dir / name, dirs_exist_ok=True)
+        elif (src / name).is_file():
+            shutil.copyfile(src / name, j.run_dir / name)
     return True
 
 

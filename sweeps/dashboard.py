@@ -58,6 +58,18 @@ def wait_until_up(url: str, proc: subprocess.Popen, timeout_s: float) -> None:
     raise DashboardError(f"nothing answered at {url} within {timeout_s:.0f} s")
 
 
+def end_with_parent() -> None:
+    """In a server's process before it starts: the kernel sends it SIGTERM when the dashboard
+    dies, however it dies (a SIGKILL too), so no server outlives it (Linux; elsewhere the
+    dashboard's own `stop` is all there is)."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 class Dashboard:
     """The servers of one dashboard; `stop()` ends every one it started."""
 
@@ -72,7 +84,8 @@ class Dashboard:
         if wanted and port != wanted:
             print(f"port {wanted} is in use: {name} uses {port}", flush=True)
         proc = subprocess.Popen([*args, "--host", self.cfg.host, "--port", str(port)],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                preexec_fn=end_with_parent)
         self.procs.append(proc)
         url = f"http://{self.cfg.host}:{port}/"
         wait_until_up(url, proc, float(self.cfg.start_timeout_s))

@@ -6,7 +6,7 @@ demos never showed it.
     python -m sweeps.failures <run dir> --tail 1     # the demos' range: their 1-99 % values
 
 Reads a run's best evaluation (`best_rollouts.npz`: every step's observation and action;
-each rollout's success from `best.pt`, or from `results.json` in a record that ships
+each rollout's success from `policy/config.json`, or from `results.json` in a record that ships
 without the policy), or with `--eval k` any evaluation of a run trained with
 `eval.save_all_rollouts=true` (`rollouts/eval<k>.npz`), and the expert dataset it trained on.
 Per rollout, from its observations (per arm: [6-D rotation to the goal, goal - flange (m),
@@ -122,18 +122,18 @@ def analyse(obs: np.ndarray, actions: np.ndarray, rollout: np.ndarray, successes
 
 
 def analyse_run(run_dir: Path, evaluation: int | None = None, tail_pct: float = 0.1) -> dict:
-    """A run's best evaluation so far (`best.pt` and `best_rollouts.npz`: a run still training
+    """A run's best evaluation so far (`policy/` and `best_rollouts.npz`: a run still training
     can be read too), or its evaluation `evaluation` (`rollouts/eval<k>.npz`), against the
     expert data of its `config.yaml`."""
     from omegaconf import OmegaConf
 
-    from algorithms.common import checkpoint
+    from algorithms.common import policy_file
     from bimanual.dataset import dataset_dir, load_dataset
 
     cfg = OmegaConf.load(run_dir / "config.yaml")
     if evaluation is None:
-        best = (checkpoint.load(run_dir / "best.pt")["evaluation"]
-                if (run_dir / "best.pt").exists()
+        best = (policy_file.read_config(run_dir / policy_file.FOLDER)["evaluation"]
+                if policy_file.is_policy_folder(run_dir / policy_file.FOLDER)
                 else json.loads((run_dir / "results.json").read_text())["best"])
         samples = np.load(run_dir / "best_rollouts.npz")
         successes, step = best["successes"], best["step"]
@@ -168,8 +168,8 @@ def main(argv=None) -> None:
     if args.evaluation is None:
         needs = ("config.yaml", "best_rollouts.npz")
         how = "that has evaluated once, with eval.save_best_rollouts=true"
-        if not any((args.run / f).exists() for f in ("best.pt", "results.json")):
-            needs += ("best.pt",)  # neither: name the one a run has while it trains
+        if not any((args.run / f).exists() for f in ("policy", "results.json")):
+            needs += ("policy",)  # neither: name the one a run has while it trains
     else:
         needs = ("config.yaml", f"rollouts/eval{args.evaluation}.npz")
         how = (f"trained with eval.save_all_rollouts=true that has run evaluation "

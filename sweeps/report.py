@@ -21,7 +21,9 @@ is complete, so a page's table is the report's and cannot go stale.
 Output: `out/index.html`, `out/report.md`, `out/tables/*.{csv,md,tex}`,
 `out/figures/*.{png,svg}`, `out/videos/`. Everything is written into a temporary folder beside `out` and
 swapped in only when complete, so an existing report is never damaged; a folder without
-finished runs is an error (exit 2) that writes nothing.
+finished runs is an error (exit 2) that writes nothing. Only a folder this tool made (its
+`.made-by` marker) or an empty one is replaced; any other `out` is refused. A run whose
+files do not read is named on stderr and left out; the others are reported.
 """
 from __future__ import annotations
 
@@ -37,7 +39,10 @@ from bimanual import cli  # (first: headless rendering, quiet logging)
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 from bimanual.config import CONF_ROOT  # noqa: E402
-from bimanual.files import atomic_dir, write_text_atomic  # noqa: E402
+from bimanual.files import (NotOurs, atomic_dir, check_replaceable, mark_made_by,  # noqa: E402
+                            sweep_temporaries, write_text_atomic)
+
+REPORT_TOOL = "sweeps.report"
 from sweeps import report_tables as tables  # noqa: E402
 from sweeps.runs import Run, RunsError, Scan, find_runs  # noqa: E402
 
@@ -529,14 +534,18 @@ def build_report(cfg: DictConfig, out: Path) -> list[str]:
 
 def report(cfg: DictConfig) -> Path:
     out = Path(str(cfg.out))
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / "index.html").exists())):
-        raise RunsError(f"out={out} exists and is not a report (no index.html); it is never "
-                        f"replaced: choose another folder or remove it")
+    try:  # only a report this tool made (its marker) is ever replaced
+        check_replaceable(out, REPORT_TOOL)
+    except NotOurs as err:
+        raise RunsError(str(err)) from None
     docs = docs_to_fill(cfg)  # checked before the report is built: a typo costs no report
     out.parent.mkdir(parents=True, exist_ok=True)
+    # half-built reports of killed runs (an hour old: another machine may be writing one)
+    sweep_temporaries(out.parent, out.name, min_age_s=3600)
     # the whole report is built beside `out`, then swapped in: an old report stays as it was
     # until the new one is complete (one atomic exchange where the OS offers it)
     with atomic_dir(out, replace=True) as tmp:
+        mark_made_by(tmp, REPORT_TOOL)
         echo = build_report(cfg, tmp)
         texts = {doc: refilled(doc, tmp) for doc in docs}  # an error here keeps the old report
     for doc, text in texts.items():

@@ -31,6 +31,8 @@ import functools
 import json
 import math
 import os
+import sys
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -187,11 +189,17 @@ class Run:
         path = self.path / "best_rollouts.npz"
         if not path.exists():
             return None
-        with np.load(path) as z:
-            rows = chunk_rows(z["rollout"], self.stride)
-            obs = z["observation"][rows].reshape(len(rows), -1)
-            pairs = np.concatenate([obs, z["action"][rows].reshape(len(rows), -1)], axis=1)
-            return pairs.astype(np.float64), obs.shape[1]
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                rows = chunk_rows(z["rollout"], self.stride)
+                obs = z["observation"][rows].reshape(len(rows), -1)
+                pairs = np.concatenate([obs, z["action"][rows].reshape(len(rows), -1)], axis=1)
+                return pairs.astype(np.float64), obs.shape[1]
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as err:
+            # one damaged file costs its run's samples, not the report
+            print(f"warning: {path} does not read ({' '.join(str(err).split())[:200]}); its "
+                  f"rollouts are left out", file=sys.stderr)
+            return None
 
     def loss_curve(self) -> tuple[str, np.ndarray, np.ndarray] | None:
         """(key, steps, values) of the run's training-loss log (CSV logger), or None."""
@@ -310,6 +318,8 @@ def find_runs(roots, skip: Path | None = None) -> Scan:
                     run = load_run(here)
                 except (ValueError, KeyError, TypeError, OSError) as err:
                     incomplete.append(Incomplete(here, "unreadable", f"results.json: {err}"))
+                    print(f"skipped: {here / 'results.json'} does not read "
+                          f"({' '.join(str(err).split())[:200]})", file=sys.stderr)
                     continue
                 key = cell_key(run) + (run.seed,)
                 if key in seen:

@@ -171,7 +171,7 @@ def test_the_runner_finishes_a_campaign_and_a_relaunch_keeps_it(smoke_campaign):
     assert [j.state for j in jobs] == ["done", "done"]
     for j in jobs:  # each record was copied as its run ended
         rec = c.records / j.run_dir.relative_to(c.runs_root)
-        assert (rec / "results.json").exists() and (rec / "best.pt").exists()
+        assert (rec / "results.json").exists() and (rec / "policy" / "model.safetensors").exists()
     assert sum(ln.split()[1:2] == ["start"] for ln in lines) == 2
     again = []
     assert campaign.run(c, 2, say=again.append) == 0

@@ -35,7 +35,7 @@ PLACEHOLDERS = {
     "run dir": RECORD, "run": RECORD, "runs": "results/paper", "dest": "{tmp}/records",
     "name": "bc", "algo": "bc", "level": "zero_noise", "env": "zero_noise", "N": "2",
     "variant": "reference", "file": "{tmp}/export", "episodes": "2", "campaign": "evidence_cpu",
-    "a": "act", "s": "0", "record": RECORD,
+    "a": "act", "s": "0", "record": RECORD, "folder": "{tmp}",
 }
 RUN = {  # cheap commands, run as written in a copy of the repository
     "python train.py experiment=smoke",

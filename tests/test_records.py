@@ -2,6 +2,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from sweeps import records
 
@@ -25,23 +26,59 @@ def test_records_are_copied_in_the_runs_layout(tmp_path):
     assert not records.copy_record(done, out)  # unchanged: nothing rewritten
 
 
+def small_policy(folder, hidden):
+    import torch
+
+    from algorithms.common import policy_file
+    from algorithms.config import algo_config
+    from bimanual.task import ACT_DIM, OBS_DIM
+
+    algo = policy_file.build_acting(algo_config("bc", "smoke", hidden=hidden), OBS_DIM, ACT_DIM,
+                                    torch.device("cpu"))
+    policy_file.save_policy(folder / "policy", algo, {"returns": []}, [])
+    return (folder / "policy" / "model.safetensors").read_bytes()
+
+
 def test_records_ship_a_small_policy_and_leave_a_large_one(tmp_path, monkeypatch):
     runs, dest = tmp_path / "runs", tmp_path / "results"
     small, large = runs / "bc" / "s", runs / "diffusion" / "l"
-    for d, size in ((small, 1000), (large, 4000)):
+    for d, hidden in ((small, [4]), (large, [64, 64])):
         d.mkdir(parents=True)
         (d / "config.yaml").write_text("seed: 0\n")
         (d / "results.json").write_text("{}")
-        (d / "best.pt").write_bytes(b"w" * size)
+        small_policy(d, hidden)
         (d / "checkpoint.pt").write_bytes(b"resumable")
-    monkeypatch.setattr(records, "POLICY_MAX_BYTES", 2000)
+    monkeypatch.setattr(records, "POLICY_MAX_BYTES", 10_000)
     records.main([str(runs), str(dest)])
-    assert (dest / "bc" / "s" / "best.pt").read_bytes() == b"w" * 1000
-    assert not (dest / "diffusion" / "l" / "best.pt").exists()
+    shipped = dest / "bc" / "s" / "policy" / "model.safetensors"
+    assert shipped.read_bytes() == (small / "policy" / "model.safetensors").read_bytes()
+    assert not (dest / "diffusion" / "l" / "policy").exists()
     assert not (dest / "bc" / "s" / "checkpoint.pt").exists()
-    (small / "best.pt").write_bytes(b"v" * 1000)  # a changed policy replaces the shipped one
+    new = small_policy(small, [5])  # a changed policy replaces the shipped one
     assert records.copy_record(small, dest / "bc" / "s")
-    assert (dest / "bc" / "s" / "best.pt").read_bytes() == b"v" * 1000
+    assert shipped.read_bytes() == new
+
+
+def test_a_record_that_does_not_read_is_skipped_and_nothing_of_it_copied(tmp_path, capsys):
+    runs, dest = tmp_path / "runs", tmp_path / "results"
+    good, truncated, tampered = runs / "good", runs / "truncated", runs / "tampered"
+    for d in (good, truncated, tampered):
+        d.mkdir(parents=True)
+        (d / "config.yaml").write_text("seed: 0\n")
+        (d / "results.json").write_text("{}")
+        np.savez(d / "best_rollouts.npz", step=1, observation=np.zeros((2, 3)))
+        small_policy(d, [4])
+    blob = (truncated / "best_rollouts.npz").read_bytes()
+    (truncated / "best_rollouts.npz").write_bytes(blob[: len(blob) // 2])
+    weights = tampered / "policy" / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[:-4] + b"\x01\x02\x03\x04")
+    with pytest.raises(SystemExit) as stop:
+        records.main([str(runs), str(dest)])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "truncated/best_rollouts.npz does not read" in err and "tampered/policy" in err
+    assert (dest / "good" / "policy" / "model.safetensors").exists()
+    assert not (dest / "truncated").exists() and not (dest / "tampered").exists()
 
 
 def test_expert_records_stand_in_for_a_missing_dataset(tmp_path, monkeypatch):

@@ -2,6 +2,7 @@
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -67,7 +68,9 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     assert identity["scene"] == "reference" and len(identity["checksum"]) == 64
     assert identity["fingerprint"] and identity["episodes"] >= res["demos"]
     assert (run_dir / "checkpoint.pt").exists() and (run_dir / "best_rollouts.npz").exists()
-    assert (run_dir / "best.pt").exists()
+    assert (run_dir / "policy" / "model.safetensors").exists() and (run_dir / "policy" / "config.json").exists()
+    starts = json.loads((run_dir / "starts.json").read_text())  # the evaluation starts, by seed
+    assert len(starts["demo_seeds"]) == len(starts["checksums"]) >= 1 and starts["split"] == "train"
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
     assert res["code"] == [provenance.code_version()]  # the code and libraries that made it
     assert res["code"][0]["numerics"]["pinned"] is True  # pinned CPU numerics, read back
@@ -103,16 +106,47 @@ def test_smoke_run_of_each_algorithm_and_its_exact_reevaluation(algo, data, tmp_
 
 
 @pytest.mark.slow
-def test_a_stored_evaluation_that_does_not_reproduce_says_why(data, tmp_path):
-    import torch
-
+def test_a_record_is_evaluated_again_without_its_data(data, tmp_path):
+    """A copy of a finished run on a machine without its data (the record as `sweeps.records`
+    ships it): its evaluation starts are regenerated from the recorded seeds, checked against
+    their checksums, and the stored rollouts come back bit for bit; no dataset is generated."""
     r = train(["algo=bc", f"hydra.run.dir={tmp_path}/run"], data)
     assert r.returncode == 0, r.stdout + r.stderr
-    best = tmp_path / "run" / "best.pt"
-    state = torch.load(best, weights_only=True)
+    rec, fresh = tmp_path / "rec", tmp_path / "fresh"
+    shutil.copytree(tmp_path / "run", rec, ignore=shutil.ignore_patterns("checkpoint.pt", "logs"))
+    cfg = (rec / "config.yaml").read_text()
+    cfg = cfg.replace(f"{data}/ds", f"{fresh}/ds").replace(f"{data}/orig", f"{fresh}/orig")
+    (rec / "config.yaml").write_text(cfg)
+    e = evaluate([f"run={rec}", "name=fresh"])
+    assert e.returncode == 0, e.stdout + e.stderr
+    out = json.loads((rec / "eval" / "fresh.json").read_text())
+    assert out["reproduces_stored"] is True and out["starts_checked"] is True
+    assert "regenerated here from the run's seeds" in out["starts_source"]
+    assert "bit-identical: all 2" in e.stdout + e.stderr
+    assert not fresh.exists()  # nothing generated: no expert episode, no dataset
+    # a local set of original demos that is not the run's is noticed and not used
+    tag = json.loads((rec / "starts.json").read_text())["demo_fingerprint"]
+    (fresh / "orig" / tag).mkdir(parents=True)
+    from bimanual.course import load_demos, save_demos
+
+    other = load_demos(data / "orig" / tag / "train.npz")
+    for d in other:
+        d.lift_height += 0.001
+    save_demos(other, fresh / "orig" / tag / "train.npz")
+    e = evaluate([f"run={rec}", "name=other_local"])
+    out = json.loads((rec / "eval" / "other_local.json").read_text())
+    assert out["reproduces_stored"] is True and "holds another set" in out["starts_source"]
+
+
+@pytest.mark.slow
+def test_a_stored_evaluation_that_does_not_reproduce_says_why(data, tmp_path):
+    r = train(["algo=bc", f"hydra.run.dir={tmp_path}/run"], data)
+    assert r.returncode == 0, r.stdout + r.stderr
+    best = tmp_path / "run" / "policy" / "config.json"
+    state = json.loads(best.read_text())
     assert state["code"] == [provenance.code_version()]
     state["evaluation"]["returns"][0] += 1.0  # a stored number this code does not make
-    torch.save(state, best)
+    best.write_text(json.dumps(state))
     e = evaluate([f"run={tmp_path}/run", "name=same_code"])
     assert e.returncode == 0, e.stdout + e.stderr
     out = json.loads((tmp_path / "run" / "eval" / "same_code.json").read_text())
@@ -123,13 +157,13 @@ def test_a_stored_evaluation_that_does_not_reproduce_says_why(data, tmp_path):
         assert "reproducibility bug" in out["why_not"][0]
     state["code"] = [{**state["code"][0], "commit": "0" * 40,
                       "packages": {**state["code"][0]["packages"], "mujoco": "3.0.0"}}]
-    torch.save(state, best)
+    best.write_text(json.dumps(state))
     e = evaluate([f"run={tmp_path}/run", "name=other_code"])
-    assert e.returncode == 0 and "why not: commit 000000000000 made it" in e.stdout + e.stderr
+    assert e.returncode == 0 and "commit 000000000000 made it" in e.stdout + e.stderr
     out = json.loads((tmp_path / "run" / "eval" / "other_code.json").read_text())
     assert any("mujoco 3.0.0 made it" in w for w in out["why_not"])
-    del state["code"]  # a checkpoint from before code was recorded
-    torch.save(state, best)
+    del state["code"]  # a policy from before code was recorded
+    best.write_text(json.dumps(state))
     e = evaluate([f"run={tmp_path}/run", "name=no_record"])
     assert "records no code version" in e.stdout + e.stderr
 
@@ -177,7 +211,7 @@ def test_finished_run_is_never_overwritten(data, tmp_path):
     assert single.returncode != 0 and "never overwritten" in single.stderr
     assert (tmp_path / "run" / "results.json").read_text() == before
     assert sorted(p.name for p in (tmp_path / "run").iterdir() if p.suffix == ".json") == \
-        ["results.json"]  # the refused sweep left no failed.json in the finished run
+        ["results.json", "starts.json"]  # the refused sweep left no failed.json in the finished run
 
 
 @pytest.mark.slow
@@ -274,7 +308,7 @@ def test_any_rollout_count_keeps_the_stored_rollouts(warm, tmp_path):
         kept = min(n, 4)
         assert out["compared_rollouts"] == kept and out["reproduces_stored"] is True, out
         assert out["evaluation"]["returns"][:kept] == stored["returns"][:kept]
-        assert f"first {kept} rollouts: bit-identical" in e.stdout
+        assert f"bit-identical: all {kept} of the stored evaluation's rollouts" in e.stdout
 
 
 @pytest.mark.slow
@@ -357,15 +391,15 @@ def test_reevaluation_elsewhere_and_bad_input(warm, tmp_path):
         assert bad.returncode != 0 and msg in bad.stderr, bad.stderr
     other = tmp_path / "other"
     shutil.copytree(run, other)
-    (other / "best.pt").write_bytes(b"not a checkpoint")
+    (other / "policy" / "model.safetensors").write_bytes(b"not a checkpoint")
     bad = evaluate([f"run={other}"])
-    assert bad.returncode != 0 and "best.pt cannot be read" in bad.stderr
+    assert bad.returncode != 0 and "is not the file its config.json was written with" in bad.stderr
     (other / "checkpoint.pt").unlink()  # a finished run's record without its checkpoint
     bad = evaluate([f"run={other}", "ckpt=last"])
     assert bad.returncode != 0 and "is the record of a finished run" in bad.stderr
     assert re.search(r"`python train\.py [^`]*algo=bc[^`]*`", bad.stderr), bad.stderr  # how to get it back
     (other / "config.yaml").write_text((run / "config.yaml").read_text().replace("name: bc", "name: act", 1))
-    shutil.copy(run / "best.pt", other / "best.pt")
+    shutil.copy(run / "policy" / "model.safetensors", other / "policy" / "model.safetensors")
     bad = evaluate([f"run={other}"])
     assert bad.returncode != 0 and "holds a 'bc' policy" in bad.stderr
     assert snapshot == {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}
@@ -378,8 +412,11 @@ def test_runs_saved_before_a_setting_existed_still_match(tmp_path):
 
     from algorithms.common.run_settings import ConfigError, check_resumable
 
-    now = {"seed": 0, "eval": {"rollouts": 2, "workers": 1}, "algo": {"name": "dagger", "workers": 1}}
-    saved = {"seed": 0, "eval": {"rollouts": 2}, "algo": {"name": "dagger"}}
+    common = {"env": {"name": "zero_noise"}, "data": {"root": "data/datasets"}}
+    now = {"seed": 0, "eval": {"rollouts": 2, "horizon": 9, "workers": 1},
+           "algo": {"name": "dagger", "workers": 1}, **common}
+    now["data"] = {**common["data"], "max_attempts": None}
+    saved = {"seed": 0, "eval": {"rollouts": 2, "horizon": 9}, "algo": {"name": "dagger"}, **common}
     (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(saved)))
     check_resumable(tmp_path, OmegaConf.create(now))  # no error
     now["eval"]["workers"] = 2

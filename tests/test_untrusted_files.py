@@ -65,27 +65,54 @@ def run(smoke_data, tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("file", ["best.pt", "checkpoint.pt"])
-def test_entry_points_refuse_code_in_a_run(file, run, tmp_path):
+def test_entry_points_refuse_code_in_a_checkpoint(run, tmp_path):
     data, original = run
     run_dir = tmp_path / "run"
     shutil.copytree(original, run_dir)
     marker = tmp_path / "marker"
-    state = checkpoint.load(run_dir / file)
-    state["evaluation" if file == "best.pt" else "evaluations"] = Payload(marker)
-    torch.save(state, run_dir / file)
+    state = checkpoint.load(run_dir / "checkpoint.pt")
+    state["evaluations"] = Payload(marker)
+    torch.save(state, run_dir / "checkpoint.pt")
     env = dict(os.environ, WANDB_MODE="disabled")
-    commands = [[sys.executable, str(ROOT / "evaluate.py"), f"run={run_dir}",
-                 f"ckpt={'best' if file == 'best.pt' else 'last'}", "rollouts=1"]]
-    if file == "best.pt":
-        commands.append([sys.executable, str(ROOT / "video.py"), f"run={run_dir}",
-                         f"out={tmp_path}/v.mp4", "max_steps=5"])
-    for cmd in commands:
-        out = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
-        assert out.returncode != 0 and "holds more than data" in out.stderr, out.stderr[-2000:]
-        assert len(out.stderr.strip().splitlines()) == 1, out.stderr  # one line, no traceback
-    if file == "checkpoint.pt":  # a resume reads it too
-        (run_dir / "results.json").unlink()
-        out = train(["algo=bc", f"hydra.run.dir={run_dir}"], data)
-        assert out.returncode == 2 and "holds more than data" in out.stderr, out.stderr[-2000:]
+    cmd = [sys.executable, str(ROOT / "evaluate.py"), f"run={run_dir}", "ckpt=last", "rollouts=1"]
+    out = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "holds more than data" in out.stderr, out.stderr[-2000:]
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr  # one line, no traceback
+    (run_dir / "results.json").unlink()  # a resume reads it too
+    out = train(["algo=bc", f"hydra.run.dir={run_dir}"], data)
+    assert out.returncode == 2 and "holds more than data" in out.stderr, out.stderr[-2000:]
     assert not marker.exists()
+
+
+@pytest.mark.slow
+def test_a_policy_in_the_old_pickle_format_is_converted_as_data_or_refused(run, tmp_path):
+    """A run folder holding a `best.pt` (the policy format before policy folders): evaluate.py
+    and video.py point to the conversion, which reads it as data only; one holding code is
+    refused by it and by a resume."""
+    data, original = run
+    run_dir = tmp_path / "run"
+    shutil.copytree(original, run_dir)
+    from algorithms.common import policy_file
+
+    policy = policy_file.load_policy(run_dir / "policy", torch.device("cpu"))[0]
+    good = {"algorithm": "bc", "acting": policy.acting_state_dict(),
+            "evaluation": policy_file.read_config(run_dir / "policy")["evaluation"], "code": []}
+    shutil.rmtree(run_dir / "policy")
+    marker = tmp_path / "marker"
+    torch.save({**good, "evaluation": Payload(marker)}, run_dir / "best.pt")
+    env = dict(os.environ, WANDB_MODE="disabled")
+    for cmd in ([sys.executable, str(ROOT / "evaluate.py"), f"run={run_dir}", "rollouts=1"],
+                [sys.executable, str(ROOT / "video.py"), f"run={run_dir}", "max_steps=5"]):
+        out = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 2 and "sweeps.records --convert" in out.stderr, out.stderr[-2000:]
+    convert = [sys.executable, "-m", "sweeps.records", "--convert", str(run_dir)]
+    out = subprocess.run(convert, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 2 and "holds more than data" in out.stderr, out.stderr[-2000:]
+    (run_dir / "results.json").unlink()  # an unfinished run with such a file: not resumed
+    out = train(["algo=bc", f"hydra.run.dir={run_dir}"], data)
+    assert out.returncode == 2 and "holds more than data" in out.stderr, out.stderr[-2000:]
+    assert not marker.exists() and not (run_dir / "policy").exists()
+    torch.save(good, run_dir / "best.pt")  # the same file holding data only: converted
+    out = subprocess.run(convert, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert policy_file.is_policy_folder(run_dir / "policy") and not (run_dir / "best.pt").exists()

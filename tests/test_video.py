@@ -56,7 +56,7 @@ def test_a_missing_checkpoint_is_named_and_nothing_is_written(run, tmp_path):
     bare.mkdir()
     (bare / "config.yaml").write_text((run / "config.yaml").read_text())
     r = video([f"run={bare}", "rollouts=1", "max_steps=5"])
-    assert r.returncode != 0 and "best.pt" in r.stderr, r.stdout + r.stderr
+    assert r.returncode != 0 and "policy does not exist" in r.stderr, r.stdout + r.stderr
     r = video([f"run={tmp_path / 'empty'}", f"out={tmp_path / 'out'}"])
     assert r.returncode != 0 and "empty: no such directory" in r.stderr, r.stdout + r.stderr
     assert sorted(p.name for p in bare.iterdir()) == ["config.yaml"]

@@ -138,7 +138,7 @@ class Algorithm:
 
     def acting_modules(self) -> dict:
         """name -> module: everything the acting policy reads (weights, normalisers), no
-        optimiser or buffer state. `best.pt` and `evaluate.py` go through these."""
+        optimiser or buffer state. `policy/` (`policy_file`) and `evaluate.py` go through these."""
         raise NotImplementedError
 
     def acting_state_dict(self) -> dict:

@@ -51,6 +51,28 @@ class Loggers:
                 b.experiment.flush()
 
 
+def cut_csv_logs(run_dir: Path, step: int) -> int:
+    """On resume: drop the CSV rows a killed run logged after its checkpoint (`step`), which
+    the resumed run logs again; a row whose step cannot be read is kept. Returns the rows cut."""
+    from bimanual.files import write_text_atomic
+
+    cut = 0
+    for path in sorted((Path(run_dir) / "logs").glob("*/scalars/**/*.csv")):
+        lines = path.read_text().splitlines(keepends=True)
+        kept = []
+        for line in lines:
+            try:
+                after = float(line.split(",", 1)[0]) > step
+            except ValueError:
+                after = False
+            if not after:
+                kept.append(line)
+        if len(kept) < len(lines):
+            cut += len(lines) - len(kept)
+            write_text_atomic(path, "".join(kept))
+    return cut
+
+
 def hparam_record(cfg: DictConfig, budget: str) -> dict:
     """What the HParams table compares runs by: the protocol's keys and every algorithm key."""
     algo = OmegaConf.to_container(cfg.algo, resolve=True)

@@ -62,7 +62,115 @@ def start_demos(cfg, env_cfg, dataset, split: str):
     training demos; training rollouts and, as in the paper, evaluation) or `val` (held out)."""
     if split == "val":
         ensure_split(cfg, env_cfg, "val", int(cfg.data.generate_n_val))
-        tag = config_fingerprint(env_cfg)  # validation demos are always our own
-    else:
-        tag = "imported" if dataset.meta.get("imported") else config_fingerprint(env_cfg)
-    return load_demos(Path(cfg.data.originals) / tag / f"{split}.npz")
+    return load_demos(Path(cfg.data.originals) / demo_tag(env_cfg, dataset, split) / f"{split}.npz")
+
+
+def demo_tag(env_cfg, dataset, split: str) -> str:
+    """The folder of a split's original demos under `data.originals`: the scene's fingerprint,
+    or `imported` for a training set built on imported demos (validation demos are always
+    our own)."""
+    if split != "val" and dataset.meta.get("imported"):
+        return "imported"
+    return config_fingerprint(env_cfg)
+
+
+# ------------------------------------------------------------------- evaluation starts
+STARTS_FILE = "starts.json"  # in a run folder: the original demos its evaluations start from
+
+
+def starts_record(demos, split: str, tag: str) -> dict:
+    """What a run folder keeps of its evaluation starts: each original demo's seed and
+    checksum, in order. A re-evaluation then needs none of the run's data: it regenerates
+    the few demos its rollouts start from (a scripted pick-up each, about a second) and
+    checks them against these checksums."""
+    from bimanual.course import demo_checksum
+
+    return {"split": split, "demo_fingerprint": tag, "regenerable": tag != "imported",
+            "demo_seeds": [int(d.seed) for d in demos],
+            "checksums": [demo_checksum(d) for d in demos]}
+
+
+def read_starts_record(run_dir: Path) -> dict | None:
+    import json
+
+    path = Path(run_dir) / STARTS_FILE
+    if not path.exists():
+        return None
+    try:
+        rec = json.loads(path.read_text())
+        if len(rec["demo_seeds"]) != len(rec["checksums"]) or not rec["demo_seeds"]:
+            raise ValueError("demo_seeds and checksums differ in length")
+        return rec
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ConfigError(f"{path} cannot be read ({' '.join(str(err).split())[:200]}); delete "
+                          f"it, and the run's data gives the starts instead") from None
+
+
+class Starts:
+    """The original demos an evaluation's rollouts start from, and how they were checked:
+    `demos` (a list for `make_env`; None where no rollout starts), `source` (where they came
+    from), `differing` (rollouts whose start differs from the run's), `checked` (False: the
+    run recorded no checksums to compare with)."""
+
+    def __init__(self, demos, source: str, differing: list[int], checked: bool):
+        self.demos, self.source, self.differing, self.checked = demos, source, differing, checked
+
+
+def evaluation_starts(cfg, env_cfg, run_dir: Path, split: str, seed: int, k: int,
+                      rollouts: int) -> Starts:
+    """The starts of evaluation k's first `rollouts` rollouts under `seed`, for a run that
+    exists (`run_dir` with its config `cfg`). With the run's `starts.json`: from the local
+    original demos where they are the run's, else regenerated from the recorded seeds (no
+    expert episodes are run); without it (runs from before it was written), from the run's
+    data (generated if missing)."""
+    from bimanual import seeding
+    from bimanual.course import demo_checksum
+    from bimanual.demos import generate_demos
+    from bimanual.env import first_starts
+
+    record = read_starts_record(run_dir)
+    if record is None or record["split"] != split:
+        dataset = load_expert_data(cfg, env_cfg)
+        source = f"the local data ({dataset.folder})"
+        recorded = _recorded_identity(run_dir)
+        if recorded is not None:
+            same = recorded.get("checksum") == dataset.identity()["checksum"]
+            source += (", of the run's identity" if same else
+                       ", of another identity than the run's")
+        return Starts(start_demos(cfg, env_cfg, dataset, split), source, [], False)
+    n, want = len(record["demo_seeds"]), record["checksums"]
+    rows = first_starts(seeding.stream(seed, seeding.Purpose.EVALUATION, k), rollouts, n)
+    needed = sorted(set(rows))
+    local = Path(cfg.data.originals) / record["demo_fingerprint"] / f"{split}.npz"
+    demos: list = [None] * n
+    source = None
+    if local.exists():
+        try:
+            found = load_demos(local)
+        except ValueError:
+            found = []
+        if len(found) == n and all(demo_checksum(found[j]) == want[j] for j in needed):
+            demos, source = found, f"the run's own original demos ({local})"
+    if source is None:
+        if not record["regenerable"]:
+            raise ConfigError(f"{run_dir / STARTS_FILE}: the run started from imported demos, "
+                              f"which cannot be regenerated; put them at {local}")
+        log.info("regenerating the %d original demos these %d rollouts start from", len(needed),
+                 rollouts)
+        made = generate_demos(env_cfg, [record["demo_seeds"][j] for j in needed], progress=False)
+        for j, d in zip(needed, made):
+            demos[j] = d
+        source = ("original demos regenerated here from the run's seeds" +
+                  (f" ({local} holds another set)" if local.exists() else ""))
+    differing = [i for i, j in enumerate(rows) if demo_checksum(demos[j]) != want[j]]
+    return Starts(demos, source, differing, True)
+
+
+def _recorded_identity(run_dir: Path) -> dict | None:
+    """The identity of the data a finished run trained on (results.json), if it says."""
+    import json
+
+    try:
+        return json.loads((Path(run_dir) / "results.json").read_text()).get("dataset_identity")
+    except (OSError, ValueError, AttributeError):
+        return None

@@ -75,7 +75,7 @@ def check_config(cfg: DictConfig) -> AlgoConfig:
         check_label("run_tag", cfg.run_tag)
     if cfg.seed < 0:
         raise ConfigError(f"seed={cfg.seed} must be >= 0")
-    for key in ("num_evals", "rollouts", "horizon"):
+    for key in ("num_evals", "rollouts", "horizon", "train_horizon"):
         if cfg.eval[key] < 1:
             raise ConfigError(f"eval.{key}={cfg.eval[key]} must be >= 1")
     check_eval_workers(int(cfg.eval.rollouts), int(cfg.eval.workers))
@@ -111,7 +111,7 @@ def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
     saved_path = run_dir / "config.yaml"
     if not saved_path.exists():
         return
-    saved = OmegaConf.to_container(OmegaConf.load(saved_path))
+    saved = OmegaConf.to_container(read_run_config(saved_path))
     now = OmegaConf.to_container(OmegaConf.create(OmegaConf.to_yaml(cfg, resolve=True)))
     if "budget" not in saved:  # runs from before the budget was a setting: it is in their path
         saved["budget"] = now.get("budget")
@@ -174,12 +174,14 @@ def run_folder_busy(run_dir: Path) -> bool:
         return True
 
 
-CKPTS = {"best": "best.pt", "last": "checkpoint.pt"}
+CKPTS = {"best": "policy", "last": "checkpoint.pt"}  # best: a policy folder (`policy_file`)
+LEGACY_POLICY = "best.pt"  # the best policy before policy folders: converted, never unpickled
 
 
 def check_run_folder(run_dir: Path, ckpt: str) -> tuple[Path, Path]:
-    """(config.yaml, the checkpoint) of a run directory of train.py, or a ConfigError that
-    says what `run=` names instead (no folder, a folder of runs, a record without its policy)."""
+    """(config.yaml, the policy folder or checkpoint) of a run directory of train.py, or a
+    ConfigError that says what `run=` names instead (no folder, a folder of runs, a record
+    without its policy, a policy in the format before policy folders)."""
     if ckpt not in CKPTS:
         raise ConfigError(f"ckpt={ckpt!r}; valid: {', '.join(CKPTS)}")
     cfg_path, ckpt_path = run_dir / "config.yaml", run_dir / CKPTS[ckpt]
@@ -187,25 +189,54 @@ def check_run_folder(run_dir: Path, ckpt: str) -> tuple[Path, Path]:
         raise ConfigError(f"run={run_dir}: no such directory; give a run directory of train.py "
                           f"(e.g. outputs/runs/bc/zero_noise/paper/demos200_seed0)")
     if not cfg_path.exists():
-        inside = sorted(p.parent for p in run_dir.rglob("config.yaml"))
+        # a few levels down only: `run=/` must not walk the whole file system
+        inside = sorted(p.parent for depth in ("*", "*/*", "*/*/*", "*/*/*/*", "*/*/*/*/*")
+                        for p in run_dir.glob(f"{depth}/config.yaml")
+                        if (p.parent / "results.json").exists() or (p.parent / "checkpoint.pt").exists())
         if inside:
             shown = ", ".join(str(p) for p in inside[:3]) + (", ..." if len(inside) > 3 else "")
             raise ConfigError(f"run={run_dir} is a folder of runs ({len(inside)} inside), not a run: "
                               f"pick one, e.g. {shown}")
         raise ConfigError(f"{cfg_path} does not exist: run=<dir> must be a run directory of train.py")
     if not ckpt_path.exists():
+        if ckpt == "best" and (run_dir / LEGACY_POLICY).exists():
+            raise ConfigError(f"{run_dir / LEGACY_POLICY} is a policy in the format before policy "
+                              f"folders; convert it (read as data only) with `python -m "
+                              f"sweeps.records --convert {run_dir}`")
         if (run_dir / "results.json").exists():
             raise ConfigError(record_without_policy(run_dir, CKPTS[ckpt]))
         raise ConfigError(f"{ckpt_path} does not exist: this run has no {ckpt!r} checkpoint yet "
-                          f"(best.pt is written at its first evaluation)")
+                          f"(policy/ is written at its first evaluation)")
     return cfg_path, ckpt_path
+
+
+def read_run_config(path: Path) -> DictConfig:
+    """A run's config.yaml, or one ConfigError naming the file and the reason."""
+    from omegaconf.errors import OmegaConfBaseException
+    from yaml import YAMLError
+
+    try:
+        cfg = OmegaConf.load(path)
+        if not isinstance(cfg, DictConfig):
+            raise ValueError("it is not a mapping of settings")
+        for key in ("algo.name", "env.name", "seed", "eval.horizon", "data.root"):
+            if OmegaConf.select(cfg, key, throw_on_missing=True) is None:
+                raise ValueError(f"it has no {key}")
+    except (OSError, UnicodeDecodeError, YAMLError, OmegaConfBaseException, ValueError) as err:
+        raise ConfigError(f"{path} cannot be read as a run's config ("
+                          f"{' '.join(str(err).split())[:200]}); it is the config.yaml train.py "
+                          f"wrote: restore it from the record, or train the run again") from None
+    return cfg
 
 
 def record_without_policy(run_dir: Path, name: str) -> str:
     """What a finished run's record without `name` is, and how to get its policy."""
-    res = json.loads((run_dir / "results.json").read_text())
-    overrides = " ".join(res.get("overrides") or [])
+    try:
+        res = json.loads((run_dir / "results.json").read_text())
+        overrides = " ".join(res.get("overrides") or [])
+    except (OSError, ValueError, AttributeError):
+        overrides = "<the run's settings>"
     return (f"{run_dir} is the record of a finished run (results.json, config.yaml, "
-            f"best_rollouts.npz) without its policy ({name}): records keep best.pt only when "
+            f"best_rollouts.npz) without its policy ({name}): records keep the policy only when "
             f"it is under 5 MB and never checkpoint.pt. Get the policy by training it again "
             f"with the same command, `python train.py {overrides}`.".replace("  ", " "))

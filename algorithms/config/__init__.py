@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import importlib
 import pkgutil
 from dataclasses import dataclass
@@ -124,8 +125,19 @@ def typed_config(cfg) -> AlgoConfig:
         typed = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(cls), raw))
     except OmegaConfBaseException as err:
         raise AlgoConfigError(f"bad value in algo: {err.msg if hasattr(err, 'msg') else err}") from err
+    check_finite(typed)
     typed.validate()
     return typed
+
+
+def check_finite(typed: AlgoConfig) -> None:
+    """No setting of an algorithm is NaN or infinite (a rate of inf trains on NaN losses and
+    fails only at the first evaluation): caught with the others, before anything runs."""
+    for f in dataclasses.fields(typed):
+        value = getattr(typed, f.name)
+        for x in value if isinstance(value, (list, tuple)) else [value]:
+            if isinstance(x, float) and not math.isfinite(x):
+                raise AlgoConfigError(f"algo.{f.name}={value} must be a finite number")
 
 
 def algo_config(name: str, budget: str = "paper", **overrides) -> AlgoConfig:

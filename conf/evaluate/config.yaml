@@ -5,8 +5,8 @@ defaults:
   - override hydra/job_logging: stdout
   - _self_
 
-run: ???          # a run directory of train.py (holds config.yaml and best.pt / checkpoint.pt)
-ckpt: best        # best: the policy of the best evaluation (best.pt) | last: checkpoint.pt
+run: ???          # a run directory of train.py (holds config.yaml and policy/ / checkpoint.pt)
+ckpt: best        # best: the policy of the best evaluation (policy/) | last: checkpoint.pt
 rollouts: null    # null: the run's eval.rollouts
 seed: null        # null: the run's seed (then the best evaluation is reproduced exactly)
 env: null         # null: the run's noise level; or another level (robustness transfer)

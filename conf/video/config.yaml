@@ -5,8 +5,8 @@ defaults:
   - override hydra/job_logging: stdout
   - _self_
 
-run: ???          # a run directory of train.py (holds config.yaml and best.pt / checkpoint.pt)
-ckpt: best        # best: best.pt | last: checkpoint.pt (as evaluate.py)
+run: ???          # a run directory of train.py (holds config.yaml and policy/ / checkpoint.pt)
+ckpt: best        # best: policy/ | last: checkpoint.pt (as evaluate.py)
 rollouts: 3       # one mp4 and one PNG strip per rollout
 camera: front     # front | pegs (cameras of the scene)
 width: 320
