@@ -4,6 +4,7 @@
     python evaluate.py run=<run dir> ckpt=last rollouts=100                          # tighter CI
     python evaluate.py run=<run dir> env=high_noise                                  # transfer
     python evaluate.py run=<run dir> eval.starts=val seed=7 device=cpu
+    python evaluate.py policy=my_policies:make_policy env=high_noise   # one trained elsewhere
 
 The algorithm's acting policy is rebuilt, with none of the training data, from the run's
 `policy/` (the policy of the best evaluation, the number every table reports: a safetensors
@@ -15,6 +16,11 @@ so with the run's seed, starts and level the stored evaluation is reproduced rol
 rollout, whatever the number of rollouts or processes: `rollouts=N` keeps the first
 min(N, stored) and adds others. The result goes to
 `<run>/eval/<name>.json`; nothing else in the run directory is written.
+
+`policy=<module:factory>` scores a policy trained elsewhere instead (any object with
+`reset(n)` and `act(observation) -> action`, `bimanual.benchmark`) under the same protocol and
+writes its record, marked external, where `sweeps.report` places it in the tables
+(docs/evaluate-your-own-policy.md).
 """
 from __future__ import annotations
 
@@ -32,6 +38,11 @@ from bimanual.config import CONF_ROOT
 
 
 def evaluate(cfg: DictConfig) -> dict:
+    if (cfg.run is None) == (cfg.policy is None):
+        raise ConfigError("give run=<run dir> (a policy of this project) or policy=<module:factory> "
+                          "(one trained elsewhere), not both and not neither")
+    if cfg.policy is not None:
+        return evaluate_external(cfg)
     run_dir = Path(str(cfg.run))
     if cfg.rollouts is not None and int(cfg.rollouts) < 1:
         raise ConfigError(f"rollouts={cfg.rollouts} must be >= 1")
@@ -92,6 +103,74 @@ def evaluate(cfg: DictConfig) -> dict:
           f"{100 * ev['success_rate']:.0f}%" + (f"; against the stored evaluation: {result['verdict']}"
                                                 if same else ""))
     return result
+
+
+def evaluate_external(cfg: DictConfig) -> dict:
+    """`policy=<module:factory>`: a policy trained elsewhere, scored under the protocol
+    (`bimanual.benchmark`), its record written where `sweeps.report` finds it."""
+    rollouts = int(cfg.rollouts or 10)
+    seed = int(cfg.seed or 0)
+    if rollouts < 1 or seed < 0 or int(cfg.demos) < 1:
+        raise ConfigError(f"rollouts={rollouts} and demos={cfg.demos} must be >= 1, seed={seed} >= 0")
+    if cfg.device is not None:
+        raise ConfigError("device= is for run=; a policy given by policy= places itself")
+    spec = str(cfg.policy)
+    module_name, _, factory_name = spec.partition(":")
+    if not module_name or not factory_name.isidentifier():
+        raise ConfigError(f"policy={spec!r} is not module:factory (e.g. policy=my_policies:make_policy)")
+    label = str(cfg.label or factory_name)
+    for key, value in (("label", label), ("budget", cfg.budget)):
+        check_label(key, value)
+    env_name = str(cfg.env or "zero_noise")
+    out = Path(str(cfg.out) if cfg.out is not None else
+               f"outputs/runs/external/{label}/{env_name}/{cfg.budget}/demos{cfg.demos}_seed{seed}")
+    if (out / "results.json").exists():
+        raise ConfigError(f"{out} holds a record already; it is never overwritten: give out=<folder> "
+                          f"or label=<another name>, or delete it")
+    import importlib
+    import sys
+
+    from algorithms.common.evaluation import describe
+    from bimanual import benchmark, provenance
+    from bimanual.files import write_json_atomic
+
+    sys.path.insert(0, str(Path.cwd()))  # a module beside the command, as `python -m` finds it
+    try:
+        module = importlib.import_module(module_name)
+        factory = getattr(module, factory_name)
+    except (ImportError, AttributeError) as err:
+        raise ConfigError(f"policy={spec}: {err}") from None
+    policy = factory()
+    ev = benchmark.evaluate(policy, env=env_name, seed=seed, rollouts=rollouts,
+                            workers=int(cfg.eval.workers or 1))
+    record = describe(ev, per_rollout=True)
+    files = [Path(f) for f in getattr(policy, "files", None) or []]
+    module_file = Path(getattr(module, "__file__", "") or "")
+    results = {
+        "algorithm": label, "env": ev["env"], "scene": ev["scene"], "demos": int(cfg.demos),
+        "seed": seed, "budget": str(cfg.budget), "eval_starts": "train", "device": "cpu",
+        "evaluations": [record], "best": record, "train_wall_s": None, "rollouts": rollouts,
+        "horizon": ev["horizon"],
+        "unstable_episodes": ev["unstable_episodes"], "starts": ev["starts"],
+        "starts_of": ev["starts_of"],
+        "external": {"policy": spec, "module_file": str(module_file) if module_file.name else None,
+                     "module_sha256": _sha256(module_file) if module_file.is_file() else None,
+                     "files": {str(f): _sha256(f) for f in files if f.is_file()},
+                     "description": getattr(policy, "description", None)},
+        "code": [provenance.code_version()],
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "results.json", results)
+    print(f"{out / 'results.json'}: {label} at {ev['env']}: return {ev['return_mean']:.2f} +- "
+          f"{ev['return_se']:.2f}, success {100 * ev['success_rate']:.0f}% over {rollouts} rollouts "
+          f"(evaluation {ev['eval_index']} of seed {seed}; starts: {ev['starts']})")
+    return {"evaluation": record, "record": str(out)}
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @cli.hydra_entry(CONF_ROOT / "evaluate", "python evaluate.py", __doc__)

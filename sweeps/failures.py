@@ -33,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -179,7 +180,11 @@ def main(argv=None) -> None:
             print(f"error: {args.run / need} does not exist: give a run directory of train.py "
                   f"{how}", file=sys.stderr)
             sys.exit(2)
-    rec = analyse_run(args.run, args.evaluation, args.tail)
+    try:
+        rec = analyse_run(args.run, args.evaluation, args.tail)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:  # damaged files
+        cli.fail(f"{args.run}: a file of the run does not read "
+                 f"({' '.join(str(err).split())[:200]}); give a run whose files are whole")
     which = (f"best evaluation at step {rec['best_step']}" if args.evaluation is None
              else f"evaluation {args.evaluation} at step {rec['step']}")
     print(f"{rec['run']} ({which}): phases {rec['phases']}; "

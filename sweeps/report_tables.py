@@ -383,10 +383,11 @@ def spider_table(runs: list[Run]) -> SpiderTable | None:
         zero = [r for r in mine if r.env == ZERO]
         values[(sr, "performance")] = (metrics.performance(
             [r.best["success_rate"] for r in zero], [r.best_rollouts for r in zero]), len(zero))
+        trained = [r for r in mine if not r.external]  # no training record here
         values[(sr, "training stability")] = (metrics.training_stability(
-            [[e["return_mean"] for e in r.evaluations] for r in mine]), len(mine))
+            [[e["return_mean"] for e in r.evaluations] for r in trained]), len(trained))
         times = [metrics.time_to_selected_policy(r.evaluations, r.best_index, r.train_wall_s)
-                 for r in mine]
+                 for r in trained]
         times = [t for t in times if math.isfinite(t)]
         seconds[sr] = float(np.mean(times)) if times else math.nan
         values[(sr, "compute efficiency")] = (math.nan, len(times))
@@ -504,7 +505,7 @@ def wasserstein_caption(t: WassersteinTable, s: Settings) -> str:
 def learning_curves(runs: list[Run]) -> dict:
     """(env, demos) -> series -> dict(x, return mean/SE, success mean/SE, n) over seeds, by
     evaluation index; x = the evaluation's step as a fraction of the run's last step."""
-    train = [r for r in runs if r.kind == "training"]
+    train = [r for r in runs if r.kind == "training" and not r.external]
     groups = defaultdict(list)
     for r in train:
         groups[((r.env, r.demos), r.series)].append(r)
@@ -531,7 +532,7 @@ def record_curves(runs: list[Run]) -> dict:
     step. Noise levels and demo counts stay apart: their data, and so their baselines, differ."""
     groups = defaultdict(list)
     for r in runs:
-        if r.kind == "training":
+        if r.kind == "training" and not r.external:
             groups[(r.series, (r.env, r.demos))].append(r)
     out = defaultdict(dict)
     for (sr, cell), rs in sorted(groups.items(), key=lambda g: (series_sort_key(g[0][0]),

@@ -160,6 +160,12 @@ class Run:
     results: dict = field(default_factory=dict, repr=False)
 
     @property
+    def external(self) -> bool:
+        """A policy trained elsewhere, scored by `evaluate.py policy=`: one evaluation, no
+        training record (no learning curve, no time to its policy)."""
+        return bool(self.results.get("external"))
+
+    @property
     def series(self) -> tuple[str, str]:
         """(algorithm, variant): one line of a figure, one row group of a table."""
         return self.algorithm, self.variant
@@ -281,7 +287,8 @@ def load_run(path: Path) -> Run:
     return Run(path=path, algorithm=str(res["algorithm"]), env=str(res["env"]),
                demos=int(res["demos"]), seed=int(res["seed"]),
                budget=str(res.get("budget") or "unknown"), kind=kind,
-               variant=variant_of(res.get("overrides"), run_tag, kind),
+               # a policy trained elsewhere, scored by `evaluate.py policy=`: marked in every table
+               variant="external" if res.get("external") else variant_of(res.get("overrides"), run_tag, kind),
                evaluations=evaluations, best=best, best_index=best_index,
                rollouts=int(res.get("rollouts") or len(best.get("returns") or []) or 1),
                train_wall_s=float(res.get("train_wall_s") or 0.0), dataset=res.get("dataset"),

@@ -36,6 +36,7 @@ PLACEHOLDERS = {
     "name": "bc", "algo": "bc", "level": "zero_noise", "env": "zero_noise", "N": "2",
     "variant": "reference", "file": "{tmp}/export", "episodes": "2", "campaign": "evidence_cpu",
     "a": "act", "s": "0", "record": RECORD, "folder": "{tmp}",
+    "module:factory": "my_policies:make_hold_still",
 }
 RUN = {  # cheap commands, run as written in a copy of the repository
     "python train.py experiment=smoke",

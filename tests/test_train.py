@@ -121,7 +121,7 @@ def test_a_record_is_evaluated_again_without_its_data(data, tmp_path):
     assert e.returncode == 0, e.stdout + e.stderr
     out = json.loads((rec / "eval" / "fresh.json").read_text())
     assert out["reproduces_stored"] is True and out["starts_checked"] is True
-    assert "regenerated here from the run's seeds" in out["starts_source"]
+    assert "regenerated here from their seeds" in out["starts_source"]
     assert "bit-identical: all 2" in e.stdout + e.stderr
     assert not fresh.exists()  # nothing generated: no expert episode, no dataset
     # a local set of original demos that is not the run's is noticed and not used

@@ -1,18 +1,16 @@
-"""The evaluation protocol: rollouts of one evaluation stepped as a batch.
-
-All rollouts of an evaluation live in one batched env (batch [rollouts]); the policy is called
-once per step for all of them. A rollout that ends stays done (the env holds it) until the
-last one ends. A diverged rollout ends with the env's charge for its remaining steps (see
-`bimanual.env`), so divergence can never beat surviving.
+"""What a training run makes of the evaluation protocol: when it evaluates, what each
+evaluation's record keeps (and of its other acting mode), and the true outcome of training
+collections. The rollouts themselves are the benchmark's (`bimanual.benchmark`), the same
+for this project's algorithms and for any other policy.
 """
 from __future__ import annotations
-
-import time
 
 import numpy as np
 import torch
 
-from bimanual.stats import json_number, mean_se
+# the protocol's rollouts themselves belong to the benchmark (any policy is scored by them)
+from bimanual.benchmark import run_evaluation, scheduled_evaluation  # noqa: F401
+from bimanual.stats import json_number
 
 
 def evaluation_steps(total: int, num_evals: int) -> list[int]:
@@ -22,80 +20,6 @@ def evaluation_steps(total: int, num_evals: int) -> list[int]:
         raise ValueError(f"eval.num_evals must be >= 1, got {num_evals}")
     pts = sorted({max(1, int(round(x))) for x in np.linspace(0, total, num_evals + 1)[1:]})
     return pts
-
-
-def scheduled_evaluation(env, policy, run_seed: int, k: int, **kw) -> dict:
-    """Evaluation k of a run: rollout i's start and noise from the run's EVALUATION stream
-    (k, i), its policy samples from POLICY_SAMPLING (k, i). So a run, its re-evaluation and its
-    videos see the same episodes, rollout i is the same whether 1 or 100 run beside it, and no
-    training collection can repeat them."""
-    from bimanual import seeding
-    from bimanual.seeding import Purpose
-
-    env.reseed(seeding.stream(run_seed, Purpose.EVALUATION, k))
-    return run_evaluation(env, policy, seed=seeding.rollout_seeds(
-        run_seed, Purpose.POLICY_SAMPLING, k, env.n), **kw)
-
-
-def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = True,
-                   on_step=None) -> dict:
-    """Roll every simulation of `env` out once with `policy`, the algorithm's acting
-    TensorDict module (`observation` in, `action` out, `reset(n, seed)`).
-
-    `seed` seeds the policy's own sampling for these episodes: the n rollouts' seeds, or one
-    int they are derived from (the caller seeds the env).
-    Besides return, success and steps, the result counts what went wrong: episodes whose
-    physics diverged (`unstable_episodes`; the env charged them the worst reward up to the
-    horizon), invalid 6-D rotations in the policy's actions and singular OSC steps.
-    `on_step(steps_so_far)` is called after every batched step (progress display)."""
-    n = env.n
-    t0 = time.perf_counter()
-    before = env.counters()
-    td = env.reset()
-    policy.reset(n, seed)
-    done = torch.zeros(n, dtype=torch.bool)
-    returns = torch.zeros(n, dtype=torch.float64)
-    success = torch.zeros(n, dtype=torch.bool)
-    unstable = torch.zeros(n, dtype=torch.bool)
-    lengths = torch.zeros(n, dtype=torch.int64)
-    obs_log, act_log, ep_log = [], [], []
-    steps = 0
-    while not done.all():
-        td = policy(td)
-        if keep_samples:
-            live = torch.nonzero(~done).squeeze(1)
-            obs_log.append(td["observation"].reshape(n, -1)[live])
-            act_log.append(td["action"].reshape(n, -1)[live])
-            ep_log.append(live)
-        out = env.step(td)["next"]
-        live = ~done
-        returns += torch.where(live, out["reward"].reshape(n).double(), 0.0)
-        lengths += live
-        success |= out["success"].reshape(n) & live
-        unstable |= out["unstable"].reshape(n) & live
-        steps += int(live.sum())
-        done |= out["done"].reshape(n)
-        td = out
-        if on_step is not None:
-            on_step(steps)
-    after = env.counters()
-    res = {
-        "return_mean": float(returns.mean()),
-        "return_se": mean_se(returns.tolist())[1],  # NaN for one rollout (null in results.json)
-        "success_rate": float(success.double().mean()),
-        "env_steps": int(steps),
-        "wall_s": time.perf_counter() - t0,
-        "unstable_episodes": int(unstable.sum()),
-        "invalid_rotations": int(after["invalid_rotations"] - before["invalid_rotations"]),
-        "singular_steps": int(after["singular_steps"] - before["singular_steps"]),
-        "returns": returns.tolist(),
-        "lengths": lengths.tolist(),
-        "successes": success.tolist(),
-    }
-    if keep_samples:
-        res["samples"] = {"observation": torch.cat(obs_log).numpy(),
-                          "action": torch.cat(act_log).numpy(), "rollout": torch.cat(ep_log).numpy()}
-    return res
 
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",

@@ -12,7 +12,9 @@ from pathlib import Path
 
 from algorithms.common.run_settings import ConfigError
 from algorithms.common.validation import HeldOut
+from bimanual import starts
 from bimanual.course import load_demos
+from bimanual.starts import starts_record  # noqa: F401  (train.py writes starts.json with it)
 from bimanual.dataset import dataset_dir, load_dataset
 from bimanual.demos import config_fingerprint, ensure_dataset
 
@@ -78,18 +80,6 @@ def demo_tag(env_cfg, dataset, split: str) -> str:
 STARTS_FILE = "starts.json"  # in a run folder: the original demos its evaluations start from
 
 
-def starts_record(demos, split: str, tag: str) -> dict:
-    """What a run folder keeps of its evaluation starts: each original demo's seed and
-    checksum, in order. A re-evaluation then needs none of the run's data: it regenerates
-    the few demos its rollouts start from (a scripted pick-up each, about a second) and
-    checks them against these checksums."""
-    from bimanual.course import demo_checksum
-
-    return {"split": split, "demo_fingerprint": tag, "regenerable": tag != "imported",
-            "demo_seeds": [int(d.seed) for d in demos],
-            "checksums": [demo_checksum(d) for d in demos]}
-
-
 def read_starts_record(run_dir: Path) -> dict | None:
     import json
 
@@ -106,28 +96,13 @@ def read_starts_record(run_dir: Path) -> dict | None:
                           f"it, and the run's data gives the starts instead") from None
 
 
-class Starts:
-    """The original demos an evaluation's rollouts start from, and how they were checked:
-    `demos` (a list for `make_env`; None where no rollout starts), `source` (where they came
-    from), `differing` (rollouts whose start differs from the run's), `checked` (False: the
-    run recorded no checksums to compare with)."""
-
-    def __init__(self, demos, source: str, differing: list[int], checked: bool):
-        self.demos, self.source, self.differing, self.checked = demos, source, differing, checked
-
-
 def evaluation_starts(cfg, env_cfg, run_dir: Path, split: str, seed: int, k: int,
-                      rollouts: int) -> Starts:
+                      rollouts: int) -> starts.Starts:
     """The starts of evaluation k's first `rollouts` rollouts under `seed`, for a run that
     exists (`run_dir` with its config `cfg`). With the run's `starts.json`: from the local
     original demos where they are the run's, else regenerated from the recorded seeds (no
     expert episodes are run); without it (runs from before it was written), from the run's
     data (generated if missing)."""
-    from bimanual import seeding
-    from bimanual.course import demo_checksum
-    from bimanual.demos import generate_demos
-    from bimanual.env import first_starts
-
     record = read_starts_record(run_dir)
     if record is None or record["split"] != split:
         dataset = load_expert_data(cfg, env_cfg)
@@ -137,33 +112,11 @@ def evaluation_starts(cfg, env_cfg, run_dir: Path, split: str, seed: int, k: int
             same = recorded.get("checksum") == dataset.identity()["checksum"]
             source += (", of the run's identity" if same else
                        ", of another identity than the run's")
-        return Starts(start_demos(cfg, env_cfg, dataset, split), source, [], False)
-    n, want = len(record["demo_seeds"]), record["checksums"]
-    rows = first_starts(seeding.stream(seed, seeding.Purpose.EVALUATION, k), rollouts, n)
-    needed = sorted(set(rows))
-    local = Path(cfg.data.originals) / record["demo_fingerprint"] / f"{split}.npz"
-    demos: list = [None] * n
-    source = None
-    if local.exists():
-        try:
-            found = load_demos(local)
-        except ValueError:
-            found = []
-        if len(found) == n and all(demo_checksum(found[j]) == want[j] for j in needed):
-            demos, source = found, f"the run's own original demos ({local})"
-    if source is None:
-        if not record["regenerable"]:
-            raise ConfigError(f"{run_dir / STARTS_FILE}: the run started from imported demos, "
-                              f"which cannot be regenerated; put them at {local}")
-        log.info("regenerating the %d original demos these %d rollouts start from", len(needed),
-                 rollouts)
-        made = generate_demos(env_cfg, [record["demo_seeds"][j] for j in needed], progress=False)
-        for j, d in zip(needed, made):
-            demos[j] = d
-        source = ("original demos regenerated here from the run's seeds" +
-                  (f" ({local} holds another set)" if local.exists() else ""))
-    differing = [i for i, j in enumerate(rows) if demo_checksum(demos[j]) != want[j]]
-    return Starts(demos, source, differing, True)
+        return starts.Starts(start_demos(cfg, env_cfg, dataset, split), source, [], False)
+    try:
+        return starts.from_record(record, cfg.data.originals, env_cfg, seed, k, rollouts)
+    except ValueError as err:
+        raise ConfigError(f"{run_dir / STARTS_FILE}: {err}") from None
 
 
 def _recorded_identity(run_dir: Path) -> dict | None:
