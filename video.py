@@ -72,7 +72,7 @@ def record_run(cfg: DictConfig) -> list[dict]:
 
     def grab(_env_steps: int) -> None:
         step[0] += 1
-        if step[0] % every == 0 or step[0] == 1:  # the first step: no rollout without a frame
+        if step[0] % every == 0:
             for i in range(n):
                 frames[i].append((step[0], env.render(i, str(cfg.camera), int(cfg.width),
                                                       int(cfg.height))))
@@ -80,12 +80,16 @@ def record_run(cfg: DictConfig) -> list[dict]:
     stored_returns = stored.get("returns") or []
     kept = min(n, len(stored_returns))  # rollout i is the scored rollout i, whatever n
     ev = scheduled_evaluation(env, algo.acting_policy(), seed, k, keep_samples=False, on_step=grab)
+    for i in range(n):  # a rollout that ended before its first frame: its last state (held)
+        if not any(t <= ev["lengths"][i] for t, _ in frames[i]):
+            frames[i].insert(0, (ev["lengths"][i], env.render(i, str(cfg.camera), int(cfg.width),
+                                                              int(cfg.height))))
     fps = int(cfg.fps or max(1, round(1.0 / (every * env.tasks[0].sim.control_dt))))
     out = Path(str(cfg.out)) if cfg.out is not None else run_dir / "videos"
     written = []
     for i in range(n):
         # a rollout that ended early is held by the env until the last one ends: cut it there
-        clip = [f for t, f in frames[i] if t <= ev["lengths"][i]] or [frames[i][0][1]]
+        clip = [f for t, f in frames[i] if t <= ev["lengths"][i]]
         ret, ok = ev["returns"][i], bool(ev["successes"][i])
         stem = f"rollout{i}_return{ret:.1f}_{'success' if ok else 'fail'}"
         mp4 = write_video(out / f"{stem}.mp4", clip, fps)

@@ -80,7 +80,10 @@ def test_the_algorithm_keys_suggested_follow_algo():
 
 def test_settings_and_required_keys_come_from_the_config_file():
     keys = {k: (v, doc) for k, v, doc in cli.settings(CONF_ROOT / "evaluate" / "config.yaml")}
-    assert keys["run"][0] == "???" and "run directory" in keys["run"][1]
+    assert keys["run"][0] == "null" and "run directory" in keys["run"][1]  # or policy=
+    assert keys["policy"][0] == "null" and "module:factory" in keys["policy"][1]
+    assert cli.required_keys(CONF_ROOT / "video" / "config.yaml") == {
+        "run": keys_doc(CONF_ROOT / "video" / "config.yaml", "run")}
     assert keys["eval.starts"][0] == "null"
     assert cli.required_keys(CONF_ROOT / "hp_analysis" / "config.yaml") == {
         "study": keys_doc(CONF_ROOT / "hp_analysis" / "config.yaml", "study")}
@@ -103,7 +106,7 @@ ENTRY_POINTS = {  # command -> (a mandatory value it lacks alone, or None)
     ("-m", "sweeps.report"): None,
     ("-m", "sweeps.dashboard"): None,
     ("-m", "sweeps.hp_analysis"): "study=",
-    ("-m", "sweeps.records"): "runs, dest",
+    ("-m", "sweeps.records"): "runs",
     ("-m", "sweeps.failures"): "run",
     ("-m", "bimanual.demos"): None,
     ("-m", "bimanual.export"): "out=",

@@ -11,7 +11,7 @@ from tensordict import TensorDict
 from algorithms.common import policy_file
 from algorithms.common.checkpoint import CheckpointError
 from algorithms.common.restore import compare
-from algorithms.common.run_data import Starts
+from bimanual.starts import Starts
 from algorithms.config import algo_config
 from bimanual.task import ACT_DIM, OBS_DIM
 

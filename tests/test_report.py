@@ -168,7 +168,7 @@ def test_no_runs_is_a_clear_error_and_the_report_is_untouched(made, tmp_path):
     (tmp_path / "precious").mkdir()
     (tmp_path / "precious" / "data.txt").write_text("keep")
     r = report(f"runs={out.parent}", f"out={tmp_path / 'precious'}")
-    assert r.returncode != 0 and "is not a report" in r.stderr
+    assert r.returncode != 0 and "did not write" in r.stderr
     assert (tmp_path / "precious" / "data.txt").read_text() == "keep"
 
 
