@@ -151,9 +151,11 @@ def protocol_record(env_cfg, root: str | Path | None = None) -> dict:
     if meta.get("demo_fingerprint") != fingerprint:
         raise ValueError(f"{meta_path} was made for another task configuration (demo fingerprint "
                          f"{meta.get('demo_fingerprint')}, this one {fingerprint})")
+    from bimanual.dataset import identity_checksum
+
     return {"split": "train", "demo_fingerprint": fingerprint, "regenerable": not meta.get("imported"),
             "demo_seeds": [int(s) for s in meta["demo_seeds"]], "checksums": None,
-            "meta": str(meta_path)}
+            "meta": str(meta_path), "identity": identity_checksum(meta)}
 
 
 def evaluate(policy, env: str = "zero_noise", *, seed: int = 0, rollouts: int = 10,

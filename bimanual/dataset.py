@@ -159,6 +159,15 @@ def write_dataset(folder: Path, episodes: list[dict], meta: dict,
     return folder
 
 
+def identity_checksum(meta: dict) -> str:
+    """The sha256 a dataset's identity holds, from its metadata alone (the files' checksums
+    and the metadata's own): so a committed `meta.json` says which data it describes."""
+    files = json.dumps(meta.get("checksum", {}), sort_keys=True).encode()
+    if meta.get("meta_checksum"):
+        files += meta["meta_checksum"].encode()
+    return hashlib.sha256(files).hexdigest()
+
+
 def scene_of(meta: dict) -> str | None:
     """The scene variant a dataset was made in (older metadata has it only in its config)."""
     return meta.get("scene", meta.get("config", {}).get("scene", {}).get("variant"))
@@ -180,11 +189,8 @@ class ExpertDataset:
         data and metadata; datasets from before the metadata had a checksum: the files'
         alone); `imported`: true for data read in from elsewhere (courses or a LeRobot
         dataset), absent otherwise."""
-        files = json.dumps(self.meta.get("checksum", {}), sort_keys=True).encode()
-        if self.meta.get("meta_checksum"):
-            files += self.meta["meta_checksum"].encode()
         return {"fingerprint": self.meta.get("fingerprint"),
-                "checksum": hashlib.sha256(files).hexdigest(),
+                "checksum": identity_checksum(self.meta),
                 "scene": scene_of(self.meta),
                 "episodes": self.n_episodes,
                 **({"imported": True} if self.meta.get("imported") else {})}

@@ -136,6 +136,16 @@ def test_a_record_is_evaluated_again_without_its_data(data, tmp_path):
     e = evaluate([f"run={rec}", "name=other_local"])
     out = json.loads((rec / "eval" / "other_local.json").read_text())
     assert out["reproduces_stored"] is True and "holds another set" in out["starts_source"]
+    # a record from before starts.json, without its data: the benchmark's committed expert set
+    # gives the starts (still no dataset generated), and the verdict says they are not the run's
+    shutil.rmtree(fresh)
+    (rec / "starts.json").unlink()
+    e = evaluate([f"run={rec}", "name=old_record"])
+    assert e.returncode == 0, e.stdout + e.stderr
+    out = json.loads((rec / "eval" / "old_record.json").read_text())
+    assert "benchmark's expert set" in out["starts_source"] and out["starts_checked"] is False
+    assert "of another identity than the run's" in out["starts_source"]
+    assert not (fresh / "ds").exists()
 
 
 @pytest.mark.slow

@@ -104,6 +104,9 @@ def evaluation_starts(cfg, env_cfg, run_dir: Path, split: str, seed: int, k: int
     expert episodes are run); without it (runs from before it was written), from the run's
     data (generated if missing)."""
     record = read_starts_record(run_dir)
+    local = dataset_dir(cfg.data.root, env_cfg.name, "train", env_cfg.scene.variant)
+    if record is None and split == "train" and not (local / "meta.json").exists():
+        return benchmark_starts(cfg, env_cfg, run_dir, seed, k, rollouts)
     if record is None or record["split"] != split:
         dataset = load_expert_data(cfg, env_cfg)
         source = f"the local data ({dataset.folder})"
@@ -117,6 +120,24 @@ def evaluation_starts(cfg, env_cfg, run_dir: Path, split: str, seed: int, k: int
         return starts.from_record(record, cfg.data.originals, env_cfg, seed, k, rollouts)
     except ValueError as err:
         raise ConfigError(f"{run_dir / STARTS_FILE}: {err}") from None
+
+
+def benchmark_starts(cfg, env_cfg, run_dir: Path, seed: int, k: int, rollouts: int):
+    """For a record from before `starts.json`, on a machine without its data: the starts of
+    the benchmark's expert set at its level (by seed, from the committed metadata), the few
+    needed regenerated; the source says whether that set is the run's (its identity)."""
+    from bimanual import benchmark
+
+    try:
+        record = benchmark.protocol_record(env_cfg, cfg.data.root)
+    except ValueError as err:
+        raise ConfigError(f"{run_dir}: no starts.json and no data; {err}") from None
+    found = starts.from_record(record, cfg.data.originals, env_cfg, seed, k, rollouts)
+    recorded = _recorded_identity(run_dir)
+    same = recorded is not None and recorded.get("checksum") == record["identity"]
+    found.source += (f", of the benchmark's expert set ({record['meta']}), "
+                     + ("the run's own data" if same else "of another identity than the run's"))
+    return found
 
 
 def _recorded_identity(run_dir: Path) -> dict | None:
