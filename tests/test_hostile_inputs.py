@@ -252,3 +252,53 @@ def test_a_dataset_whose_metadata_was_edited_is_refused(data, tmp_path):
     r = train([f"hydra.run.dir={tmp_path}/run", "demos=1"], own)
     assert r.returncode == 2 and "meta.json" in r.stderr, r.stderr[-2000:]
     assert not (tmp_path / "run").exists()
+
+
+def test_a_campaign_plan_never_runs_code_from_a_carried_checkpoint(tmp_path, monkeypatch):
+    import torch
+
+    from sweeps import campaign
+
+    class Payload:
+        def __reduce__(self):
+            return os.mkdir, (str(tmp_path / "marker"),)
+
+    monkeypatch.setattr(campaign, "CAMPAIGNS", tmp_path)
+    (tmp_path / "one.yaml").write_text(
+        f"experiment: smoke\nrecords: {tmp_path}/rec\ncheckpoints: {tmp_path}/ck\n"
+        f"runs_root: {tmp_path}/runs\ngroups: [{{algo: [bc], env: [zero_noise], seed: [0]}}]\n")
+    c = campaign.load_campaign("one")
+    job = campaign.plan(c)[0]
+    carried = c.checkpoints / job.run_dir.relative_to(c.runs_root)
+    carried.mkdir(parents=True)
+    torch.save({"evaluations": [Payload()], "train_wall_s": 0.0}, carried / "checkpoint.pt")
+    job = campaign.plan(c)[0]
+    assert job.state == "failed" and "holds more than data" in job.detail
+    assert not (tmp_path / "marker").exists()
+
+
+@pytest.mark.slow
+def test_the_dashboards_servers_end_when_it_is_killed(tmp_path):
+    import signal
+    import time
+
+    (tmp_path / "runs").mkdir()
+    board = subprocess.Popen([sys.executable, "-m", "sweeps.dashboard", f"runs={tmp_path}/runs",
+                              f"optuna={tmp_path}/optuna", f"report={tmp_path}/out", "port=0"],
+                             cwd=ROOT, env=ENV, stdout=subprocess.PIPE, text=True)
+    try:
+        line = board.stdout.readline()  # "TensorBoard: http://..." once it answers
+        assert line.startswith("TensorBoard:"), line
+        children = [int(p) for p in subprocess.run(["pgrep", "-P", str(board.pid)],
+                                                   capture_output=True, text=True).stdout.split()]
+        assert children
+    finally:
+        board.send_signal(signal.SIGKILL)
+        board.wait()
+    deadline = time.time() + 20
+    while time.time() < deadline and any(os.path.exists(f"/proc/{p}") and
+                                         open(f"/proc/{p}/stat").read().split()[2] != "Z"
+                                         for p in children):
+        time.sleep(0.5)
+    assert not any(os.path.exists(f"/proc/{p}") and open(f"/proc/{p}/stat").read().split()[2] != "Z"
+                   for p in children)
