@@ -78,3 +78,20 @@ def test_missing_dataset_and_unknown_format(root, tmp_path):
     with pytest.raises(SystemExit, match="needs out="):
         main([f"root={root}"])
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_overwrite_replaces_an_export_and_never_another_folder(root, tmp_path):
+    pytest.importorskip("pyarrow")
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "keep.txt").write_text("keep me")
+    with pytest.raises(SystemExit, match="is not an export of this project"):
+        main([f"root={root}", f"out={theirs}", "format=lerobot", "overwrite=true",
+              f"originals={tmp_path}/none"])
+    assert sorted(p.name for p in theirs.iterdir()) == ["keep.txt"]
+    ours = tmp_path / "ours"
+    for _ in range(2):  # an export is replaced by the next one
+        main([f"root={root}", f"out={ours}", "format=lerobot", "overwrite=true",
+              f"originals={tmp_path}/none"])
+    assert (ours / "bimanual" / "source.json").is_file()
