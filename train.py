@@ -174,7 +174,8 @@ def train_and_evaluate(cfg: DictConfig) -> float:
         raise ConfigError(str(err)) from None
     evaluations, train_wall, code = [], 0.0, []
     if state is not None:
-        if (run_dir / "best.pt").exists():  # a run begun before policy folders: its best, as data
+        if (run_dir / "best.pt").exists() and not policy_file.is_policy_folder(
+                run_dir / policy_file.FOLDER):  # a run begun before policy folders: its best, as data
             policy_file.convert_legacy(run_dir, cfg)
         algo.load_state_dict(state["algo"])
         checkpoint.set_rng_state(state["rng"])

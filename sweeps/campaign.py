@@ -347,6 +347,8 @@ def carry_out(c: Campaign, jobs: list[Job]) -> list[Path]:
                                    or (dest / name).read_bytes() != src.read_bytes()):
                 with atomic_write(dest / name) as tmp:
                     shutil.copyfile(src, tmp)
+            elif not src.exists() and (dest / name).is_file():  # the carry mirrors the run
+                (dest / name).unlink()
         copied.append(dest)
     return copied
 
