@@ -16,6 +16,7 @@ import pytest
 from helpers import ROOT, copy_smoke_data, train
 
 ENV = dict(os.environ, WANDB_MODE="disabled", MUJOCO_GL="egl")
+CHEAP_REPORT = ("bootstrap.resamples=200", "wasserstein.samples=300")  # what the checks need
 
 
 def snapshot(*folders: Path) -> dict:
@@ -148,7 +149,7 @@ def test_a_truncated_rollout_file_costs_its_run_only(run, tmp_path):
     blob = (runs / "bc" / "cut" / "best_rollouts.npz").read_bytes()
     (runs / "bc" / "cut" / "best_rollouts.npz").write_bytes(blob[: len(blob) // 2])
     before = snapshot(runs)
-    r = command("-m", "sweeps.report", f"runs={runs}", f"out={tmp_path}/report")
+    r = command("-m", "sweeps.report", *CHEAP_REPORT, f"runs={runs}", f"out={tmp_path}/report")
     assert r.returncode == 0, r.stderr[-2000:]
     assert "cut/best_rollouts.npz does not read" in r.stderr
     r = command("-m", "sweeps.records", runs, tmp_path / "records")
@@ -170,7 +171,7 @@ def test_tools_replace_only_folders_they_made(run, tmp_path):
     assert snapshot(site) == before
     report = tmp_path / "report"  # its own report is replaced, over and over
     for _ in range(2):
-        r = command("-m", "sweeps.report", f"runs={run.parent}", f"out={report}")
+        r = command("-m", "sweeps.report", *CHEAP_REPORT, f"runs={run.parent}", f"out={report}")
         assert r.returncode == 0, r.stderr[-2000:]
     assert (report / "index.html").exists()
 
