@@ -131,6 +131,7 @@ def evaluate_external(cfg: DictConfig) -> dict:
     import sys
 
     from algorithms.common.evaluation import describe
+    from algorithms.common.policy_file import sha256
     from bimanual import benchmark, provenance
     from bimanual.files import write_json_atomic
 
@@ -154,8 +155,8 @@ def evaluate_external(cfg: DictConfig) -> dict:
         "unstable_episodes": ev["unstable_episodes"], "starts": ev["starts"],
         "starts_of": ev["starts_of"],
         "external": {"policy": spec, "module_file": str(module_file) if module_file.name else None,
-                     "module_sha256": _sha256(module_file) if module_file.is_file() else None,
-                     "files": {str(f): _sha256(f) for f in files if f.is_file()},
+                     "module_sha256": sha256(module_file) if module_file.is_file() else None,
+                     "files": {str(f): sha256(f) for f in files if f.is_file()},
                      "description": getattr(policy, "description", None)},
         "code": [provenance.code_version()],
     }
@@ -165,12 +166,6 @@ def evaluate_external(cfg: DictConfig) -> dict:
           f"{ev['return_se']:.2f}, success {100 * ev['success_rate']:.0f}% over {rollouts} rollouts "
           f"(evaluation {ev['eval_index']} of seed {seed}; starts: {ev['starts']})")
     return {"evaluation": record, "record": str(out)}
-
-
-def _sha256(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @cli.hydra_entry(CONF_ROOT / "evaluate", "python evaluate.py", __doc__)

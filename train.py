@@ -94,7 +94,8 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     from algorithms.common.numerics import configure, device_record, resolve_device
     from algorithms.common.progress import RunProgress
     from algorithms.common.run_data import (STARTS_FILE, demo_tag, load_expert_data, load_heldout,
-                                            start_demos, starts_record)
+                                            start_demos)
+    from bimanual.starts import starts_record
     from algorithms.common.validation import validate
     from bimanual import make_env, provenance, seeding
     from bimanual.files import atomic_write, write_json_atomic, write_text_atomic

@@ -58,7 +58,7 @@ def test_a_policy_without_the_interface_or_with_wrong_actions_is_named():
 
     class Short:
         def reset(self, n):
-            pass
+            self.n = n
 
         def act(self, obs):
             return np.zeros((len(obs), 3))

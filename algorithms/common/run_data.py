@@ -14,7 +14,6 @@ from algorithms.common.run_settings import ConfigError
 from algorithms.common.validation import HeldOut
 from bimanual import starts
 from bimanual.course import load_demos
-from bimanual.starts import starts_record  # noqa: F401  (train.py writes starts.json with it)
 from bimanual.dataset import dataset_dir, load_dataset
 from bimanual.demos import config_fingerprint, ensure_dataset
 
