@@ -70,6 +70,7 @@ bench: $(STAMP)
 	$(BIN)/python -m algorithms.bench --out outputs/bench/policies.json
 	$(BIN)/python -m algorithms.bench --draws --out outputs/bench/draws.json
 	$(BIN)/python -m algorithms.collection_bench --out outputs/bench/collection.json
+	$(BIN)/python -m algorithms.gail_bench --out outputs/bench/gail.json
 	$(BIN)/python -m bimanual.startup_bench --out outputs/bench/startup.json
 	$(BIN)/python -m algorithms.numerics_bench --out outputs/bench/numerics.json
 

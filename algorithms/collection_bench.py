@@ -14,7 +14,7 @@ import time
 import numpy as np
 import torch
 from tensordict.nn import TensorDictModule
-from torchrl.collectors import MultiSyncCollector
+from algorithms.common.collectors import process_collector
 
 from algorithms.common.evaluation import run_evaluation
 from algorithms.common.policy import ActingPolicy
@@ -51,8 +51,7 @@ def bench_collection(sims_per_process: int = 8, horizon: int = 400,
     policy = TensorDictModule(_NoisyHold(), in_keys=["observation"], out_keys=["action"])
     out = {}
     for w in processes:
-        col = MultiSyncCollector([factory] * w, policy, frames_per_batch=w * sims_per_process * horizon,
-                                 total_frames=-1, reset_at_each_iter=True, cat_results="stack")
+        col = process_collector([factory] * w, policy, frames_per_batch=w * sims_per_process * horizon)
         col.set_seed(0)
         it = iter(col)
         next(it)  # warm-up

@@ -20,9 +20,10 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
-from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.collectors import Collector
 
 from algorithms.common.base import register
+from algorithms.common.collectors import process_collector
 from algorithms.common.data import aggregate_buffer, buffer_state, load_buffer_state
 from algorithms.common.evaluation import collection_truth
 from algorithms.common.gaussian import GaussianImitator
@@ -103,10 +104,9 @@ class DAgger(GaussianImitator):
                              (copy.deepcopy(self.norm).cpu(), copy.deepcopy(self.net).cpu()))
                 self._mixture = BetaMixture(WorkerNovice(norm, net, self.cfg.deterministic_eval),
                                             cfg.beta0)
-                self._collector = MultiSyncCollector(
+                self._collector = process_collector(
                     [self.ctx.env_factory(per_worker, True)] * cfg.workers, self._mixture,
-                    frames_per_batch=frames, total_frames=-1, reset_at_each_iter=True,
-                    cat_results="stack")
+                    frames_per_batch=frames)
             self._iterator = iter(self._collector)
         return self._collector
 

@@ -43,6 +43,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 
 from algorithms.common.base import Algorithm, register
+from algorithms.common.collectors import process_collector
 from algorithms.common.data import buffer_state, load_buffer_state, transition_buffer
 from algorithms.common.evaluation import collection_truth
 from algorithms.common.gaussian import gaussian_action, gaussian_modes
@@ -186,7 +187,7 @@ class GAIL(Algorithm):
                          generator=self.gen)
         self.vf_fit = TrustRegionRegressor(self.value.net, max_change=cfg.vf_max_kl,
                                            damping=cfg.vf_damping, cg_iters=cfg.cg_iters,
-                                           generator=self.gen)
+                                           fvp_fraction=cfg.vf_fvp_fraction, generator=self.gen)
         value_module = TensorDictModule(self.value, in_keys=["observation", "step_count"],
                                         out_keys=["state_value"])
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.lam, value_network=value_module,
@@ -199,15 +200,12 @@ class GAIL(Algorithm):
     # -------------------------------------------------------------------- collection
     def _ensure_collector(self):
         if self._collector is None:
-            from torchrl.collectors import MultiSyncCollector
-
             cfg = self.cfg
             per_worker = cfg.rollouts_per_iteration // cfg.workers
             factory = functools.partial(_counted_env, self.ctx.env_factory(per_worker, False))
-            self._collector = MultiSyncCollector(
+            self._collector = process_collector(
                 [factory] * cfg.workers, self._cpu_actor(),
-                frames_per_batch=cfg.rollouts_per_iteration * self.horizon, total_frames=-1,
-                reset_at_each_iter=True, cat_results="stack")
+                frames_per_batch=cfg.rollouts_per_iteration * self.horizon)
             self._iterator = iter(self._collector)
         return self._collector
 

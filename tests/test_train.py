@@ -434,6 +434,27 @@ def test_runs_saved_before_a_setting_existed_still_match(tmp_path):
         check_resumable(tmp_path, OmegaConf.create(now))
 
 
+def test_a_gail_run_saved_before_the_value_fits_subsample_reads_as_the_whole_batch(tmp_path):
+    """GAIL's vf_fvp_fraction came after GAIL runs were recorded: their saved settings build
+    the whole-batch value fit they trained with, and resume only with that value."""
+    from omegaconf import OmegaConf
+
+    from algorithms.common.run_settings import ConfigError, check_resumable
+    from algorithms.config import algo_config, typed_config
+
+    now = algo_config("gail")
+    assert now.vf_fvp_fraction == 0.1  # the default: the reference's share
+    saved = {k: v for k, v in OmegaConf.to_container(OmegaConf.structured(now)).items()
+             if k != "vf_fvp_fraction"}
+    assert typed_config(saved).vf_fvp_fraction == 1.0
+    common = {"seed": 0, "env": {"name": "zero_noise"}, "eval": {"horizon": 9, "workers": 1},
+              "data": {"root": "data/datasets", "max_attempts": None}}
+    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create({**common, "algo": saved})))
+    check_resumable(tmp_path, OmegaConf.create({**common, "algo": {**saved, "vf_fvp_fraction": 1.0}}))
+    with pytest.raises(ConfigError, match="differs in: algo"):
+        check_resumable(tmp_path, OmegaConf.create({**common, "algo": {**saved, "vf_fvp_fraction": 0.1}}))
+
+
 @pytest.mark.slow
 def test_a_run_and_a_multirun_end_with_their_summaries(warm, tmp_path):
     one = train(["algo=bc", f"hydra.run.dir={tmp_path}/one"], warm)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from algorithms.config import AlgoConfig, typed_config
+from algorithms.config import AlgoConfig, typed_config, with_added_settings
 from bimanual.config import attempt_limit
 
 
@@ -119,6 +119,8 @@ def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
         if (isinstance(saved.get(group), dict) and key not in saved[group]
                 and now.get(group, {}).get(key) == value):
             saved[group][key] = value
+    if isinstance(saved.get("algo"), dict):  # the schema's own, for any value now
+        saved["algo"] = with_added_settings(saved["algo"])
     diff = sorted(k for k in set(saved) | set(now)
                   if k not in RESUMABLE_KEYS and saved.get(k) != now.get(k))
     if diff:

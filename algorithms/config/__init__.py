@@ -41,6 +41,9 @@ class AlgoConfig:
 
     name: str = setting("the algorithm: a registered name (its module in algorithms/)")
     learns_from_demos: ClassVar[bool] = True  # False: an oracle teaches it (DAgger)
+    # settings added after records were made without them, with the value those records
+    # behaved as: a saved config that lacks one reads as having it (conf/ always sets them)
+    added_settings: ClassVar[dict] = {}
 
     def validate(self) -> None:
         """Raise `AlgoConfigError` naming the key and the fix; subclasses extend it."""
@@ -108,6 +111,7 @@ def typed_config(cfg) -> AlgoConfig:
     raw = OmegaConf.to_container(cfg, resolve=True) if OmegaConf.is_config(cfg) else dict(cfg)
     name = raw.get("name", "")
     cls = config_class(name)
+    raw = with_added_settings(raw)
     valid = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(raw) - set(valid))
     if unknown:
@@ -128,6 +132,16 @@ def typed_config(cfg) -> AlgoConfig:
     check_finite(typed)
     typed.validate()
     return typed
+
+
+def with_added_settings(raw: dict) -> dict:
+    """An algorithm's saved settings with those added since it was saved (the value it
+    behaved as); an unknown algorithm's unchanged (`typed_config` names the error)."""
+    try:
+        added = config_class(raw.get("name", "")).added_settings
+    except AlgoConfigError:
+        return raw
+    return {**added, **raw}
 
 
 def check_finite(typed: AlgoConfig) -> None:

@@ -4,6 +4,7 @@ conf/train/algo/gail.yaml and conf/train/budget/<budget>/gail.yaml."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from algorithms.config import ACTIVATIONS, AlgoConfig, AlgoConfigError, config_for, setting
 
@@ -29,11 +30,15 @@ class GAILConfig(AlgoConfig):
     vf_activation: str = setting("value hidden-layer activation")
     vf_max_kl: float = setting("value fit's trust region: half the mean squared change")
     vf_damping: float = setting("damping of the value fit's trust-region solve")
+    vf_fvp_fraction: float = setting("share of the batch the value fit's Fisher-vector "
+                                     "products use")
     disc_hidden: list[int] = setting("widths of the discriminator's hidden layers")
     disc_activation: str = setting("discriminator hidden-layer activation")
     disc_lr: float = setting("discriminator Adam learning rate")
     disc_entropy: float = setting("entropy bonus of the discriminator's logits")
     disc_steps: int = setting("discriminator updates per iteration")
+    # runs made before the value fit's Fisher was subsampled used the whole batch
+    added_settings: ClassVar[dict] = {"vf_fvp_fraction": 1.0}
 
     def validate(self) -> None:
         self.need_positive("iterations", "rollouts_per_iteration", "workers", "policy_hidden",
@@ -42,6 +47,7 @@ class GAILConfig(AlgoConfig):
         self.need_range("gamma", 0.0, 1.0, lo_open=True)
         self.need_range("lam", 0.0, 1.0, lo_open=True)
         self.need_range("fvp_fraction", 0.0, 1.0, lo_open=True)
+        self.need_range("vf_fvp_fraction", 0.0, 1.0, lo_open=True)
         for k in ("policy_activation", "vf_activation", "disc_activation"):
             self.need_choice(k, list(ACTIVATIONS))
         self.need_choice("obsnorm", ("expertdata", "none"))

@@ -18,6 +18,7 @@ vf_hidden: [128, 128]
 vf_activation: relu
 vf_max_kl: 0.01              # trust region of the value fit: half the mean squared change of predictions
 vf_damping: 0.1
+vf_fvp_fraction: 0.1         # the value fit's Fisher-vector products on this share of the batch (1.0: about 2x the update's time)
 disc_hidden: [256, 256]
 disc_activation: relu
 disc_lr: 5.0e-5

@@ -7,3 +7,7 @@ defaults:
   - override /budget: paper
 demos: 200
 checkpoint_every: 25
+algo:
+  # this run began before the value fit's Fisher-vector products were subsampled (the
+  # reference's 10 %); it keeps the whole batch to its end so that its record is one setting
+  vf_fvp_fraction: 1.0
