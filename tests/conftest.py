@@ -13,6 +13,8 @@ import torch  # noqa: E402
 from bimanual import native  # noqa: E402,F401  (torch and TorchRL before MuJoCo's renderer)
 from bimanual.config import EnvConfig, load_env_config  # noqa: E402
 
+pytest_plugins = ["train_runs"]  # the train.py tests' fixtures: `data`, `warm`
+
 
 @pytest.fixture(scope="session")
 def cfg() -> EnvConfig:
