@@ -23,10 +23,15 @@ One folder per export:
     bimanual/start_demos.npz       the original demos whose post-grasp states start rollouts
                                    (absent when the source had none on disk)
 
-Features: `observation.state` (36 float32, OBS_NAMES), `action` (18 float32, ACT_NAMES),
-`next.reward` (float32), `next.done` (bool), and LeRobot's five index features (timestamp,
-frame_index, episode_index, index, task_index). A frame is the step (o_t, a_t, r_t+1, done_t+1)
-of the expert dataset, so `action` is the action taken in `observation.state`.
+Features: the task's 36 observation features split in two, each once:
+`observation.environment_state` (6 float32, ENV_STATE_NAMES: per arm, the pin-to-hole offsets)
+and `observation.state` (30 float32, STATE_NAMES: per arm, the flange's pose relative to its
+path goal and the wrist wrench), so that LeRobot's ACT and Diffusion, which need an image or an
+environment state, train on it as it is; `action` (18 float32, ACT_NAMES), `next.reward`
+(float32), `next.done` (bool), and LeRobot's five index features (timestamp, frame_index,
+episode_index, index, task_index). A frame is the step (o_t, a_t, r_t+1, done_t+1) of the
+expert dataset, so `action` is the action taken in that observation. `read_lerobot` also reads
+the older layout (the 36 features as `observation.state`).
 
 The frame rate: one control step is 9 ms (111.1 Hz) and LeRobot's `fps` is an integer, so
 fps = round(1 / control period) = 111 and `timestamp` = frame_index / 111. Frame offsets (what
@@ -65,6 +70,14 @@ _XYZ = ("x", "y", "z")
 OBS_NAMES = tuple(f"{arm}_{part}" for arm in ARMS for part in (
     *(f"goal_rot_{r}" for r in _ROT), *(f"goal_pos_{a}" for a in _XYZ),
     *(f"peg_{a}" for a in _XYZ), *(f"force_{a}" for a in _XYZ), *(f"torque_{a}" for a in _XYZ)))
+# LeRobot's two state inputs split the 36 features, each once: the task's state (what an image
+# would show: per arm, the pin-to-hole offsets) and the robot's own (per arm, the flange's pose
+# relative to its path goal and the wrist wrench). LeRobot's ACT and Diffusion need an image or
+# an environment state among their inputs.
+ENV_STATE_NAMES = tuple(n for n in OBS_NAMES if "_peg_" in n)
+STATE_NAMES = tuple(n for n in OBS_NAMES if n not in ENV_STATE_NAMES)
+STATE_INDEX = np.array([OBS_NAMES.index(n) for n in STATE_NAMES])
+ENV_STATE_INDEX = np.array([OBS_NAMES.index(n) for n in ENV_STATE_NAMES])
 # per arm: 6-D delta rotation, then the flange velocity (m/s)
 ACT_NAMES = tuple(f"{arm}_{part}" for arm in ARMS for part in (
     *(f"delta_rot_{r}" for r in _ROT), *(f"vel_{a}" for a in _XYZ)))
@@ -75,7 +88,8 @@ STATS = ("min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"
 QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
 SIDECAR = "bimanual"
 
-__all__ = ["OBS_NAMES", "ACT_NAMES", "TASK", "LeRobotError", "features", "fps_of",
+__all__ = ["OBS_NAMES", "STATE_NAMES", "ENV_STATE_NAMES", "ACT_NAMES", "TASK", "LeRobotError",
+           "features", "fps_of", "split_observation", "join_observation",
            "write_lerobot", "read_lerobot", "import_lerobot", "main"]
 
 
@@ -95,10 +109,25 @@ def require_pyarrow():
     return pa, pq
 
 
+def split_observation(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(..., 36) observations -> LeRobot's (observation.state, observation.environment_state)."""
+    return obs[..., STATE_INDEX], obs[..., ENV_STATE_INDEX]
+
+
+def join_observation(state: np.ndarray, environment_state: np.ndarray) -> np.ndarray:
+    """The inverse of `split_observation`: the task's (..., 36) observations."""
+    obs = np.empty((*state.shape[:-1], len(OBS_NAMES)), dtype=state.dtype)
+    obs[..., STATE_INDEX], obs[..., ENV_STATE_INDEX] = state, environment_state
+    return obs
+
+
 def features() -> dict[str, dict]:
     """info.json's `features`: ours, then LeRobot's five index features."""
     out = {
-        "observation.state": {"dtype": "float32", "shape": [len(OBS_NAMES)], "names": list(OBS_NAMES)},
+        "observation.state": {"dtype": "float32", "shape": [len(STATE_NAMES)],
+                              "names": list(STATE_NAMES)},
+        "observation.environment_state": {"dtype": "float32", "shape": [len(ENV_STATE_NAMES)],
+                                          "names": list(ENV_STATE_NAMES)},
         "action": {"dtype": "float32", "shape": [len(ACT_NAMES)], "names": list(ACT_NAMES)},
         "next.reward": {"dtype": "float32", "shape": [1], "names": None},
         "next.done": {"dtype": "bool", "shape": [1], "names": None},
@@ -225,7 +254,8 @@ def _card(info: dict, source: dict, starts: bool) -> str:
             f"is an integer, so fps = {fps} and `timestamp` = frame_index / {fps}: offsets in "
             f"frames (what `delta_timestamps` become) are exact, while a timestamp is "
             f"{abs(1 / (fps * period) - 1) * 100:.1f} % off the simulated time.") if period else ""
-    obs = ", ".join(OBS_NAMES[:18])
+    state = ", ".join(STATE_NAMES[:15])
+    env_state = ", ".join(ENV_STATE_NAMES[:3])
     act = ", ".join(ACT_NAMES[:9])
     lines = [
         "---",
@@ -261,15 +291,22 @@ def _card(info: dict, source: dict, starts: bool) -> str:
         "",
         "## Features",
         "",
-        f"- `observation.state` (36, float32), per arm, left first: {obs}; then the same for "
-        f"the right arm",
+        f"- `observation.state` (30, float32), the robot's own state, per arm, left first: "
+        f"{state}; then the same for the right arm (the flange's rotation and position "
+        f"relative to its path goal, the EWMA of the wrist's force and torque)",
+        f"- `observation.environment_state` (6, float32), the task's state: {env_state}; then "
+        f"the right arm's (the cube root of each arm's pin-minus-hole offset, what an image "
+        f"would show of the insertion)",
+        f"- together they are the benchmark's 36 observation features, each once. The split "
+        f"is LeRobot's: its ACT and Diffusion need an image or an environment state among "
+        f"their inputs, so they train on this dataset as it is",
         f"- `action` (18, float32), per arm, left first: {act}; then the right arm "
-        f"(the action taken in `observation.state`)",
+        f"(the action taken in that observation)",
         "- `next.reward` (float32): the reward after the action; `next.done` (bool): the "
         "episode's last step",
         "- `timestamp`, `frame_index`, `episode_index`, `index`, `task_index`: LeRobot's indices",
         "",
-        "No images: the task is learned from the 36-D state.",
+        "No images: the task is learned from the 36 state features.",
         "",
         "## Use",
         "",
@@ -304,8 +341,10 @@ def write_lerobot(ds, path: Path, originals: str | os.PathLike | None = None, **
     feats = features()
     fps = fps_of(meta["config"])
     obs = td["observation"].numpy()[:n_frames]
+    state, environment_state = split_observation(obs)
     cols = {
-        "observation.state": obs,
+        "observation.state": state,
+        "observation.environment_state": environment_state,
         "action": td["action"].numpy()[:n_frames],
         "next.reward": td["next", "reward"].numpy().reshape(-1)[:n_frames].astype(np.float32),
         "next.done": td["next", "done"].numpy().reshape(-1)[:n_frames].astype(bool),
@@ -315,7 +354,7 @@ def write_lerobot(ds, path: Path, originals: str | os.PathLike | None = None, **
         "task_index": np.zeros(n_frames, dtype=np.int64),
     }
     cols["timestamp"] = (cols["frame_index"] / fps).astype(np.float32)
-    for key in ("observation.state", "action"):
+    for key in ("observation.state", "observation.environment_state", "action"):
         if cols[key].dtype != np.float32 or cols[key].shape[1] != feats[key]["shape"][0]:
             raise LeRobotError(f"{key} is {cols[key].dtype} {cols[key].shape[1:]}, expected "
                                f"float32 ({feats[key]['shape'][0]},)")
@@ -453,12 +492,17 @@ def read_lerobot(path: str | os.PathLike) -> dict:
         raise LeRobotError(f"{path} is LeRobot format {info.get('codebase_version')!r}; this "
                            f"reads {CODEBASE_VERSION!r} (LeRobot converts older ones)")
     want = features()
-    for key in ("observation.state", "action", "next.reward", "next.done", *INDEX_FEATURES):
+    split = "observation.environment_state" in info.get("features", {})
+    if not split:  # exports before the split, or anyone's: the 36 features as one state
+        want["observation.state"] = {"dtype": "float32", "shape": [len(OBS_NAMES)],
+                                     "names": list(OBS_NAMES)}
+    observations = ["observation.state"] + (["observation.environment_state"] if split else [])
+    for key in (*observations, "action", "next.reward", "next.done", *INDEX_FEATURES):
         _check_feature(info, key, want[key])
     files = sorted((path / "data").glob("chunk-*/file-*.parquet"))
     if not files:
         raise LeRobotError(f"{path}/data holds no data files (data/chunk-*/file-*.parquet)")
-    keys = ["observation.state", "action", "next.reward", "next.done", "frame_index",
+    keys = [*observations, "action", "next.reward", "next.done", "frame_index",
             "episode_index", "index", "task_index"]
     try:
         table = pa.concat_tables([pq.read_table(str(f), columns=keys) for f in files])
@@ -474,6 +518,8 @@ def read_lerobot(path: str | os.PathLike) -> dict:
 
     order = np.argsort(column("index", np.int64), kind="stable")
     obs = column("observation.state", np.float32)[order]
+    if split:
+        obs = join_observation(obs, column("observation.environment_state", np.float32)[order])
     act = column("action", np.float32)[order]
     rew = column("next.reward", np.float32).reshape(-1)[order]
     done = column("next.done", bool).reshape(-1)[order]
@@ -490,7 +536,7 @@ def read_lerobot(path: str | os.PathLike) -> dict:
         if not np.array_equal(frame[a:b], np.arange(b - a)):
             raise LeRobotError(f"{path}: episode {ep[a]}'s frame_index is not 0..{b - a - 1}")
     if not (np.isfinite(obs).all() and np.isfinite(act).all() and np.isfinite(rew).all()):
-        raise LeRobotError(f"{path}: observation.state, action or next.reward holds NaN or inf")
+        raise LeRobotError(f"{path}: the observation, action or next.reward holds NaN or inf")
     tasks = pq.read_table(str(path / "meta" / "tasks.parquet")).column("task").to_pylist() \
         if (path / "meta" / "tasks.parquet").exists() else []
     out = {"info": info, "tasks": tasks, "episode_index": [int(ep[a]) for a, _ in bounds],

@@ -74,13 +74,46 @@ def test_layout_and_schema_match_a_copy_written_by_lerobot(data, tmp_path):
     for part in ("files", "info", "info_keys", "data", "tasks", "episodes", "stats"):
         assert ours[part] == ref[part], part
     assert ours["row_groups_are_episodes"] and ref["row_groups_are_episodes"]
-    assert ours["data"]["columns"][:4] == [
-        ("observation.state", "fixed_size_list<element: float>[36]"),
+    assert ours["data"]["columns"][:5] == [
+        ("observation.state", "fixed_size_list<element: float>[30]"),
+        ("observation.environment_state", "fixed_size_list<element: float>[6]"),
         ("action", "fixed_size_list<element: float>[18]"), ("next.reward", "float"),
         ("next.done", "bool")]
     files = {str(p.relative_to(tmp_path / "out")) for p in (tmp_path / "out").rglob("*")
              if p.is_file()}
     assert files - set(ours["files"]) == OURS_ONLY
+
+
+def pq_column(folder, key) -> np.ndarray:
+    import pyarrow.parquet as pq
+
+    col = pq.read_table(str(folder / "data/chunk-000/file-000.parquet"), columns=[key]).column(0)
+    return np.stack(col.to_pylist()).astype(np.float32)
+
+
+def test_an_export_from_before_the_split_still_imports(data, tmp_path):
+    """Exports made before observation.environment_state held the 36 features as one
+    observation.state: they are read back the same."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = exported(data, tmp_path / "out", n=2)
+    read = lerobot.read_lerobot(out)
+    path = out / "data/chunk-000/file-000.parquet"
+    table = pq.read_table(str(path))
+    whole = lerobot.join_observation(np.stack(table.column("observation.state").to_pylist()),
+                                     np.stack(table.column("observation.environment_state").to_pylist()))
+    old = table.drop(["observation.environment_state"]).set_column(
+        0, "observation.state", pa.array(list(whole.astype(np.float32)), pa.list_(pa.float32(), 36)))
+    pq.write_table(old, str(path))
+    info = json.loads((out / "meta" / "info.json").read_text())
+    del info["features"]["observation.environment_state"]
+    info["features"]["observation.state"] = {"dtype": "float32", "shape": [36],
+                                             "names": list(lerobot.OBS_NAMES)}
+    (out / "meta" / "info.json").write_text(json.dumps(info))
+    again = lerobot.read_lerobot(out)
+    for a, b in zip(read["episodes"], again["episodes"]):
+        np.testing.assert_array_equal(a["observation"], b["observation"])
 
 
 def test_values_and_metadata_exactly_as_the_source(data, tmp_path):
@@ -97,7 +130,13 @@ def test_values_and_metadata_exactly_as_the_source(data, tmp_path):
     assert read["tasks"] == [lerobot.TASK]
     info = read["info"]
     assert info["fps"] == 111 and info["total_episodes"] == 2 and info["total_frames"] == 12
-    assert info["features"]["observation.state"]["names"] == list(lerobot.OBS_NAMES)
+    feats = info["features"]  # the 36 features, each once: the robot's, then the task's
+    assert feats["observation.state"]["names"] == list(lerobot.STATE_NAMES)
+    assert feats["observation.environment_state"]["names"] == list(lerobot.ENV_STATE_NAMES)
+    assert sorted(lerobot.STATE_NAMES + lerobot.ENV_STATE_NAMES) == sorted(lerobot.OBS_NAMES)
+    assert all("_peg_" in n for n in lerobot.ENV_STATE_NAMES) and len(lerobot.ENV_STATE_NAMES) == 6
+    state = pq_column(out, "observation.environment_state")
+    np.testing.assert_array_equal(state, td["observation"].numpy()[:, lerobot.ENV_STATE_INDEX])
     assert info["features"]["action"]["names"] == list(lerobot.ACT_NAMES)
     stats = json.loads((out / "meta" / "stats.json").read_text())
     np.testing.assert_allclose(stats["action"]["mean"], td["action"].numpy().mean(0), rtol=1e-6)

@@ -1,7 +1,14 @@
-"""The interop tests' second Python: a Python 3.12 venv with LeRobot (tests/interop/requirements.txt),
-built on first use and reused while its stamp matches the requirements.
+"""The interop Python: a Python 3.12 venv with LeRobot (tests/interop/requirements.txt) and this
+project beside it, at the lock's versions (requirements.lock) except torch and its CUDA
+libraries, which stay LeRobot's (LeRobot 0.7.1 caps torch below 2.16; the lock has 2.16). Built
+on first use and reused while its stamp matches the requirements and the lock.
 
     python tests/interop/lerobot_venv.py        # build (or check) it; prints its python
+
+Two venvs remain because neither can host the other's pins: the project's is Python 3.11 with
+torch 2.16 (LeRobot 0.7.1 needs Python >= 3.12 and torch < 2.16). This one holds both, so
+`lerobot-train`, `lerobot-eval --env.type=bimanual` and `evaluate.py policy=lerobot:<folder>`
+run in it. Its numpy, MuJoCo and dm_control are the lock's, so the simulation is the same.
 
 Python 3.12 is found as $LEROBOT_PYTHON, `python3.12` on PATH, or a pyenv 3.12 install. The
 install is network-bound (LeRobot's torch with its CUDA libraries is a few GB); with
@@ -19,7 +26,17 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 VENV = ROOT / ".venv-lerobot"  # git-ignored (.venv*/)
 REQUIREMENTS = Path(__file__).with_name("requirements.txt")
+LOCK = ROOT / "requirements.lock"
 STAMP = VENV / ".installed"
+KEEP_LEROBOTS = ("torch", "torchvision", "torchaudio", "triton", "nvidia-", "cuda-")
+
+
+def lock_constraints() -> str:
+    """requirements.lock as pip constraints, without the torch family (LeRobot's stays)."""
+    keep = [ln for ln in LOCK.read_text().splitlines()
+            if ln and not ln.startswith("#") and "==" in ln
+            and not ln.lower().startswith(KEEP_LEROBOTS) and not ln.startswith("bimanual")]
+    return "\n".join(keep) + "\n"
 
 
 def python312() -> str | None:
@@ -40,7 +57,8 @@ def python312() -> str | None:
 def ensure(log=print) -> Path:
     """The venv's python, building the venv when missing or its stamp is stale."""
     python = VENV / "bin" / "python"
-    wanted = REQUIREMENTS.read_text()
+    constraints = lock_constraints()
+    wanted = REQUIREMENTS.read_text() + constraints
     if python.exists() and STAMP.exists() and STAMP.read_text() == wanted:
         return python
     base = python312()
@@ -51,7 +69,10 @@ def ensure(log=print) -> Path:
     steps = [] if python.exists() else [[base, "-m", "venv", str(VENV)]]
     if os.environ.get("LEROBOT_TORCH_INDEX"):
         steps.append(pip + ["torch", "torchvision", "--index-url", os.environ["LEROBOT_TORCH_INDEX"]])
-    steps.append(pip + ["-r", str(REQUIREMENTS)])
+    VENV.mkdir(exist_ok=True)
+    (VENV / "constraints.txt").write_text(constraints)
+    steps.append(pip + ["-e", f"{ROOT}[lerobot,test]", "-r", str(REQUIREMENTS),
+                        "-c", str(VENV / "constraints.txt")])
     for cmd in steps:
         log(f"$ {' '.join(cmd)}")
         got = subprocess.run(cmd, capture_output=True, text=True)

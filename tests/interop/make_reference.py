@@ -45,7 +45,8 @@ def main(out: str) -> None:
     for ep, n in enumerate(LENGTHS):
         for t in range(n):
             ds.add_frame({
-                "observation.state": np.linspace(-1, 1, 36, dtype=np.float32) * (ep + 1) + t,
+                "observation.state": np.linspace(-1, 1, 30, dtype=np.float32) * (ep + 1) + t,
+                "observation.environment_state": np.linspace(0, 2, 6, dtype=np.float32) * (ep + 1) - t,
                 "action": np.linspace(0, 1, 18, dtype=np.float32) - t,
                 "next.reward": np.array([0.5 * t - ep], dtype=np.float32),
                 "next.done": np.array([t == n - 1]),
