@@ -18,7 +18,8 @@ min(N, stored) and adds others. The result goes to
 `<run>/eval/<name>.json`; nothing else in the run directory is written.
 
 `policy=<module:factory>` scores a policy trained elsewhere instead (any object with
-`reset(n)` and `act(observation) -> action`, `bimanual.benchmark`) under the same protocol and
+`reset(n)` and `act(observation) -> action`, `bimanual.benchmark`; `policy=lerobot:<folder>`:
+a LeRobot `pretrained_model` folder, in the interop venv) under the same protocol and
 writes its record, marked external, where `sweeps.report` places it in the tables
 (docs/evaluate-your-own-policy.md).
 """
@@ -116,9 +117,14 @@ def evaluate_external(cfg: DictConfig) -> dict:
         raise ConfigError("device= is for run=; a policy given by policy= places itself")
     spec = str(cfg.policy)
     module_name, _, factory_name = spec.partition(":")
-    if not module_name or not factory_name.isidentifier():
-        raise ConfigError(f"policy={spec!r} is not module:factory (e.g. policy=my_policies:make_policy)")
-    label = str(cfg.label or factory_name)
+    from_lerobot = module_name == "lerobot"  # lerobot:<pretrained_model folder>
+    if from_lerobot and not Path(factory_name).is_dir():
+        raise ConfigError(f"policy={spec}: {factory_name!r} is not a folder; give "
+                          f"policy=lerobot:<output_dir>/checkpoints/<step>/pretrained_model")
+    if not module_name or not (from_lerobot or factory_name.isidentifier()):
+        raise ConfigError(f"policy={spec!r} is not module:factory (e.g. policy=my_policies:make_policy) "
+                          f"or lerobot:<pretrained_model folder>")
+    label = str(cfg.label or ("lerobot" if from_lerobot else factory_name))
     for key, value in (("label", label), ("budget", cfg.budget)):
         check_label(key, value)
     env_name = str(cfg.env or "zero_noise")
@@ -136,12 +142,20 @@ def evaluate_external(cfg: DictConfig) -> dict:
     from bimanual.files import write_json_atomic
 
     sys.path.insert(0, str(Path.cwd()))  # a module beside the command, as `python -m` finds it
-    try:
-        module = importlib.import_module(module_name)
-        factory = getattr(module, factory_name)
-    except (ImportError, AttributeError) as err:
-        raise ConfigError(f"policy={spec}: {err}") from None
-    policy = factory()
+    if from_lerobot:
+        from bimanual import lerobot_policy as module
+
+        try:
+            policy = module.LeRobotPolicy(factory_name)
+        except ValueError as err:
+            raise ConfigError(f"policy={spec}: {err}") from None
+    else:
+        try:
+            module = importlib.import_module(module_name)
+            factory = getattr(module, factory_name)
+        except (ImportError, AttributeError) as err:
+            raise ConfigError(f"policy={spec}: {err}") from None
+        policy = factory()
     ev = benchmark.evaluate(policy, env=env_name, seed=seed, rollouts=rollouts,
                             workers=int(cfg.eval.workers or 1))
     record = describe(ev, per_rollout=True)

@@ -8,7 +8,8 @@ defaults:
   - _self_
 
 run: null         # a run directory of train.py (holds config.yaml and policy/ / checkpoint.pt)
-policy: null      # or a policy trained elsewhere, `module:factory` (factory() -> reset(n), act(obs));
+policy: null      # or a policy trained elsewhere, `module:factory` (factory() -> reset(n), act(obs)),
+                  # or `lerobot:<pretrained_model folder>` (a LeRobot policy; needs the interop venv);
                   # give run= or policy=, not both
 ckpt: best        # best: the policy of the best evaluation (policy/) | last: checkpoint.pt
 rollouts: null    # null: the run's eval.rollouts

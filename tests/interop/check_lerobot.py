@@ -18,12 +18,15 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 
+from bimanual.lerobot import split_observation  # noqa: E402  (the interop venv has both)
+
 CHUNK = 8
 
 
 def main(root: str, source: str) -> None:
     src = np.load(source)
     obs, act, rew, done = src["observation"], src["action"], src["reward"], src["done"]
+    state, env_state = split_observation(obs)
     lengths, task, fps = src["lengths"], str(src["task"]), int(src["fps"])
     n = len(obs)
     ends = np.cumsum(lengths)
@@ -36,7 +39,8 @@ def main(root: str, source: str) -> None:
     print(f"loaded {ds.num_episodes} episodes, {len(ds)} frames at fps {ds.fps}")
     for i in range(n):
         item = ds[i]
-        np.testing.assert_array_equal(item["observation.state"].numpy(), obs[i])
+        np.testing.assert_array_equal(item["observation.state"].numpy(), state[i])
+        np.testing.assert_array_equal(item["observation.environment_state"].numpy(), env_state[i])
         np.testing.assert_array_equal(item["action"].numpy(), act[i])
         assert item["next.reward"].item() == rew[i], (i, item["next.reward"], rew[i])
         assert bool(item["next.done"].item()) == bool(done[i]), i
@@ -44,12 +48,16 @@ def main(root: str, source: str) -> None:
         assert item["index"].item() == i and item["task_index"].item() == 0
         assert item["timestamp"].item() == np.float32(frame[i] / fps), i
         assert item["task"] == task, (i, item["task"])
-    print(f"every frame equal to the source: observation.state, action, next.reward, next.done, "
+    print(f"every frame equal to the source: observation.state, observation.environment_state, "
+          f"action, next.reward, next.done, "
           f"indices, timestamps; task {task!r}")
     names = ds.meta.features["observation.state"]["names"]
-    assert len(names) == 36 and ds.meta.features["action"]["shape"] in ((18,), [18])
-    np.testing.assert_allclose(ds.meta.stats["observation.state"]["mean"], obs.mean(0, dtype=np.float64),
-                               rtol=1e-6, atol=1e-9)
+    env_names = ds.meta.features["observation.environment_state"]["names"]
+    assert len(names) == 30 and len(env_names) == 6
+    assert ds.meta.features["action"]["shape"] in ((18,), [18])
+    for key, x in (("observation.state", state), ("observation.environment_state", env_state)):
+        np.testing.assert_allclose(ds.meta.stats[key]["mean"], x.mean(0, dtype=np.float64),
+                                   rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(ds.meta.stats["action"]["std"], act.std(0, dtype=np.float64),
                                rtol=1e-6, atol=1e-9)
     print("stats: mean and std match")
