@@ -56,8 +56,9 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	WANDB_MODE=disabled $(BIN)/python -m pytest -q -m "not slow and not interop" tests
 
-# the tests marked interop: LeRobot 0.7.1 itself loads our LeRobot export, in its own Python 3.12
-# venv (.venv-lerobot, built on first use by tests/interop/lerobot_venv.py: a few GB, network-bound)
+# the tests marked interop: LeRobot 0.7.1 loads our LeRobot export, trains on it and evaluates the task, in the
+# interop venv (.venv-lerobot: Python 3.12, LeRobot beside this project; built on first use by
+# tests/interop/lerobot_venv.py: a few GB, network-bound)
 test-interop: $(STAMP)
 	WANDB_MODE=disabled $(BIN)/python -m pytest -q -m interop tests/interop
 

@@ -18,8 +18,11 @@ the streams it has.
 
 Spaces: the action is the TorchRL env's `Box(-100, 100, (18,), float32)` (per arm: 6-D delta
 rotation, then velocity in m/s); the observation is `Box((36,), float32)`, the 6-D rotation
-entries in [-1, 1] (entries of a rotation matrix) and the rest unbounded. `info` holds
-`success` and `unstable` (the physics diverged). After an episode ends, call `reset()`.
+entries in [-1, 1] (entries of a rotation matrix) and the rest unbounded; with
+`obs_type="lerobot"` a Dict of `agent_pos` (30) and `environment_state` (6), the split of the
+LeRobot export, which LeRobot's evaluation maps to its two state inputs. `info` holds
+`success` (also as `is_success`) and `unstable` (the physics diverged). After an episode ends,
+call `reset()`.
 """
 from __future__ import annotations
 
@@ -27,9 +30,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from bimanual.lerobot import ACT_NAMES, OBS_NAMES
+from bimanual.lerobot import ACT_NAMES, OBS_NAMES, split_observation
 
 ENV_ID = "bimanual/QuadInsert-v0"
+OBS_TYPES = ("state", "lerobot")  # one (36,) Box | LeRobot's agent_pos + environment_state
 ACTION_BOUND = 100.0  # the TorchRL env's action_spec and the composer Task's action_spec
 
 
@@ -54,21 +58,29 @@ class QuadInsertEnv(gym.Env):
     def __init__(self, noise: str = "zero_noise", scene: str | None = None,
                  horizon: int | str = "eval", demos=None, overrides: list[str] | None = None,
                  render_mode: str | None = None, camera: str = "front",
-                 width: int | None = None, height: int | None = None):
+                 width: int | None = None, height: int | None = None, obs_type: str = "state"):
         from bimanual import make_env
 
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}; valid: None, "
                              f"{', '.join(self.metadata['render_modes'])}")
+        if obs_type not in OBS_TYPES:
+            raise ValueError(f"obs_type={obs_type!r}; valid: {', '.join(OBS_TYPES)}")
+        self.obs_type = obs_type
         self._env = make_env(noise, horizon=horizon, demos=demos, overrides=overrides,
                              scene=scene, progress=False)
         physics = self._env.cfg.scene.physics
         self.control_period_s = physics.timestep * physics.n_substeps
         self.metadata = dict(self.metadata, render_fps=1.0 / self.control_period_s)
         self.render_mode, self.camera, self.width, self.height = render_mode, camera, width, height
-        self.horizon = self._env.horizon
+        self.horizon = self._max_episode_steps = self._env.horizon  # the latter: LeRobot reads it
         low, high = observation_bounds()
         self.observation_space = spaces.Box(low, high, (len(OBS_NAMES),), np.float32)
+        if obs_type == "lerobot":
+            (sl, el), (sh, eh) = split_observation(low), split_observation(high)
+            self.observation_space = spaces.Dict({
+                "agent_pos": spaces.Box(sl, sh, sl.shape, np.float32),
+                "environment_state": spaces.Box(el, eh, el.shape, np.float32)})
         self.action_space = spaces.Box(-ACTION_BOUND, ACTION_BOUND, (len(ACT_NAMES),), np.float32)
         self._closed = False
 
@@ -103,10 +115,14 @@ class QuadInsertEnv(gym.Env):
             self._env.close()
             self._closed = True
 
-    @staticmethod
-    def _obs(td) -> np.ndarray:
-        return td["observation"].numpy().astype(np.float32, copy=True)
+    def _obs(self, td):
+        obs = td["observation"].numpy().astype(np.float32, copy=True)
+        if self.obs_type == "lerobot":
+            state, env_state = split_observation(obs)
+            return {"agent_pos": state, "environment_state": env_state}
+        return obs
 
     @staticmethod
     def _info(td) -> dict:
-        return {"success": bool(td["success"].item()), "unstable": bool(td["unstable"].item())}
+        success = bool(td["success"].item())  # `is_success`: the name LeRobot's evaluation reads
+        return {"success": success, "is_success": success, "unstable": bool(td["unstable"].item())}

@@ -62,7 +62,7 @@ def test_gymnasium_check_env_and_rgb_frames(demos):
     assert env.metadata["render_fps"] == pytest.approx(1 / 0.009)
     obs, info = env.reset(seed=3)
     assert obs.dtype == np.float32 and obs in env.observation_space and info == {
-        "success": False, "unstable": False}
+        "success": False, "is_success": False, "unstable": False}
     frame = env.render()
     assert frame.shape == (72, 96, 3) and frame.dtype == np.uint8 and frame.std() > 5
     env.close()
@@ -87,10 +87,41 @@ def test_same_seed_and_actions_give_the_torchrl_envs_observations(demos):
             np.testing.assert_array_equal(obs, nxt["observation"].numpy())
             assert reward == nxt["reward"].item()
             assert (terminated, truncated) == (nxt["terminated"].item(), nxt["truncated"].item())
-            assert info == {"success": nxt["success"].item(), "unstable": nxt["unstable"].item()}
+            assert info == {"success": nxt["success"].item(), "is_success": nxt["success"].item(),
+                            "unstable": nxt["unstable"].item()}
     first, _ = env.reset(seed=seed)
     again, _ = env.reset(seed=seed)
     other, _ = env.reset(seed=seed + 1)
     np.testing.assert_array_equal(first, again)
     assert not np.array_equal(first, other)  # observation noise from another stream
     env.close()
+
+
+def test_lerobots_observation_is_the_exports_split_of_the_same_observation(demos):
+    """obs_type="lerobot" (what `lerobot-eval --env.type=bimanual` makes): agent_pos and
+    environment_state, the LeRobot export's two state features, of the same observation."""
+    from bimanual.lerobot import ENV_STATE_NAMES, STATE_NAMES, join_observation
+
+    plain = gym.make(GYM_ID, demos=demos, horizon=5)
+    split = gym.make(GYM_ID, demos=demos, horizon=5, obs_type="lerobot")
+    assert set(split.observation_space.spaces) == {"agent_pos", "environment_state"}
+    assert split.observation_space["agent_pos"].shape == (len(STATE_NAMES),)
+    assert split.observation_space["environment_state"].shape == (len(ENV_STATE_NAMES),)
+    assert split.unwrapped._max_episode_steps == 5  # LeRobot's episode limit: the horizon
+    a, _ = plain.reset(seed=3)
+    b, _ = split.reset(seed=3)
+    for action in small_actions(5):
+        np.testing.assert_array_equal(a, join_observation(b["agent_pos"], b["environment_state"]))
+        a, _, _, truncated, _ = plain.step(action)
+        b, _, _, truncated_b, info = split.step(action)
+        assert isinstance(info["is_success"], bool)
+    assert truncated and truncated_b
+    with warnings.catch_warnings(record=True) as caught:  # Gymnasium's checker on the Dict
+        warnings.simplefilter("always")
+        from gymnasium.utils.env_checker import check_env
+
+        check_env(split.unwrapped)
+    assert not [str(w.message) for w in caught
+                if not any(k in str(w.message) for k in KNOWN_WARNINGS)]
+    with pytest.raises(ValueError, match="obs_type='pixels'; valid: state, lerobot"):
+        QuadInsertEnv(obs_type="pixels")

@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 VENV = ROOT / ".venv-lerobot"  # git-ignored (.venv*/)
 REQUIREMENTS = Path(__file__).with_name("requirements.txt")
 LOCK = ROOT / "requirements.lock"
+PLUGIN = ROOT / "plugins" / "lerobot_env_bimanual"
 STAMP = VENV / ".installed"
 KEEP_LEROBOTS = ("torch", "torchvision", "torchaudio", "triton", "nvidia-", "cuda-")
 
@@ -58,7 +59,7 @@ def ensure(log=print) -> Path:
     """The venv's python, building the venv when missing or its stamp is stale."""
     python = VENV / "bin" / "python"
     constraints = lock_constraints()
-    wanted = REQUIREMENTS.read_text() + constraints
+    wanted = REQUIREMENTS.read_text() + constraints + (PLUGIN / "pyproject.toml").read_text()
     if python.exists() and STAMP.exists() and STAMP.read_text() == wanted:
         return python
     base = python312()
@@ -73,6 +74,7 @@ def ensure(log=print) -> Path:
     (VENV / "constraints.txt").write_text(constraints)
     steps.append(pip + ["-e", f"{ROOT}[lerobot,test]", "-r", str(REQUIREMENTS),
                         "-c", str(VENV / "constraints.txt")])
+    steps.append(pip + ["--no-deps", "-e", str(PLUGIN)])  # --env.type=bimanual for lerobot-eval
     for cmd in steps:
         log(f"$ {' '.join(cmd)}")
         got = subprocess.run(cmd, capture_output=True, text=True)

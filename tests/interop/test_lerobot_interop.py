@@ -102,3 +102,37 @@ def test_lerobot_trains_act_and_diffusion_on_our_export_and_we_score_them(lerobo
         assert record["external"]["policy"] == f"lerobot:{folder}"
         assert str(folder / "model.safetensors") in record["external"]["files"]
         assert len(record["best"]["returns"]) == 1
+
+
+def test_lerobot_eval_runs_our_task_and_its_episode_is_ours(lerobot_python, tmp_path):
+    """`lerobot-eval --env.type=bimanual` (the plugin in plugins/lerobot_env_bimanual) runs the
+    task; its episode from seed S has the return and success of the same policy stepping the
+    benchmark's own env from reset(seed=S), to the last bit that float sums keep."""
+    import json
+
+    cfg = load_env_config("zero_noise")
+    build_dataset(cfg, "train", 2, tmp_path / "ds", tmp_path / "orig", workers=1, progress=False)
+    export_main(["env=zero_noise", f"root={tmp_path / 'ds'}", f"originals={tmp_path / 'orig'}",
+                 "format=lerobot", f"out={tmp_path / 'lerobot'}"])
+    got = lerobot_train(lerobot_python, tmp_path / "lerobot",
+                        ["--policy.type=act", "--policy.dim_model=32", "--policy.n_heads=2",
+                         "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1",
+                         "--policy.n_vae_encoder_layers=1", "--policy.chunk_size=8",
+                         "--policy.n_action_steps=4"], tmp_path / "act", tmp_path)
+    assert got.returncode == 0, got.stdout[-2000:] + got.stderr[-4000:]
+    folder = tmp_path / "act" / "checkpoints" / "last" / "pretrained_model"
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_HOME=str(tmp_path / "hf"), PYTHONWARNINGS="ignore")
+    # state-only envs need --eval.recording=true: LeRobot 0.7.1's videos need an RGB observation
+    ev = subprocess.run([str(lerobot_python.parent / "lerobot-eval"), "--env.type=bimanual",
+                         f"--policy.path={folder}", "--policy.device=cpu", "--eval.n_episodes=1",
+                         "--eval.batch_size=1", "--eval.recording=true", "--seed=1000",
+                         f"--output_dir={tmp_path / 'eval'}"], cwd=ROOT, env=env,
+                        capture_output=True, text=True, timeout=900)
+    assert ev.returncode == 0, ev.stdout[-2000:] + ev.stderr[-4000:]
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    episode = info["per_task"][0]["metrics"]["per_episode"][0]
+    mine = run(lerobot_python, "episode_return.py", folder, episode["seed"], tmp=tmp_path)
+    assert mine.returncode == 0, mine.stdout + mine.stderr[-4000:]
+    ours = json.loads(mine.stdout.strip().splitlines()[-1])
+    assert ours["success"] == episode["success"]
+    assert np.isclose(ours["sum_reward"], episode["sum_reward"], rtol=1e-5, atol=1e-3), (ours, episode)
