@@ -12,7 +12,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 WHEELS ?= wheelhouse
 
-.PHONY: install lock test test-fast test-interop train bench video report dashboard clean wheelhouse install-offline gpu-check
+.PHONY: install lock test test-fast test-interop train bench bench-peer video report dashboard clean wheelhouse install-offline gpu-check
 
 $(STAMP): pyproject.toml requirements.lock
 	@command -v $(HOST_PY) >/dev/null || { echo "needs $(HOST_PY) (Python 3.11 or 3.12)"; exit 1; }
@@ -61,6 +61,11 @@ test-fast: $(STAMP)
 # tests/interop/lerobot_venv.py: a few GB, network-bound)
 test-interop: $(STAMP)
 	WANDB_MODE=disabled $(BIN)/python -m pytest -q -m interop tests/interop
+
+# our ACT and Diffusion against LeRobot's at matched sizes, one thread each, alternated in one
+# process of the interop venv (outputs/bench/peer.json)
+bench-peer: $(STAMP)
+	HF_HUB_OFFLINE=1 "$$($(BIN)/python tests/interop/lerobot_venv.py)" -m algorithms.peer_bench --out outputs/bench/peer.json
 
 # the main job on its embedded defaults: BC, zero noise, 200 demos, budget=paper, seed 0
 train: $(STAMP)
