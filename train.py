@@ -88,8 +88,9 @@ def train_and_evaluate(cfg: DictConfig) -> float:
     import torch
 
     from algorithms.common import base, checkpoint, policy_file
-    from algorithms.common.evaluation import (TRUTH_KEYS, describe, evaluation_steps,
-                                              other_mode_record, scheduled_evaluation)
+    from algorithms.common.evaluation import (TRUTH_KEYS, action_change, describe,
+                                              evaluation_steps, other_mode_record,
+                                              scheduled_evaluation)
     from algorithms.common.loggers import Loggers, cut_csv_logs, hparam_record
     from algorithms.common.numerics import configure, device_record, resolve_device
     from algorithms.common.progress import RunProgress
@@ -254,7 +255,7 @@ def train_and_evaluate(cfg: DictConfig) -> float:
             evaluations.append(ev)
             logger({f"eval/{m}": ev[m] for m in ("return_mean", "return_se", "success_rate",
                                                   "env_steps", "unstable_episodes", "wall_s",
-                                                  "train_wall_s")}, target)
+                                                  "train_wall_s", "action_change")}, target)
             log.info("eval %d/%d at step %d: return %.2f +- %.2f, success %.0f%%, unstable %d",
                      k + 1, len(schedule), target, ev["return_mean"], ev["return_se"],
                      100 * ev["success_rate"], ev["unstable_episodes"])
@@ -284,6 +285,9 @@ def train_and_evaluate(cfg: DictConfig) -> float:
         "unstable_episodes": sum(e["unstable_episodes"] for e in evaluations),
         "dataset": str(dataset.folder),
         "dataset_identity": dataset.identity(),  # the whole dataset file, not only the first demos
+        # the demos' own step-to-step velocity change, beside each evaluation's `action_change`
+        "demos_action_change": action_change(dataset.data["action"].numpy(),
+                                             dataset.data["episode"].numpy()),
         "experiment": experiment_choice(hydra_cfg),
         "overrides": list(hydra_cfg.overrides.task),
         "study": cfg.get("study"), "trial": cfg.get("trial"),

@@ -73,7 +73,7 @@ def weight_bytes_per_call(name: str, algo, batch: int) -> int:
         products = -(-steps // max(1, algo.film_rows // batch))
         return steps * per_step + products * _param_bytes(once)
     if name == "ibc":  # forward + input gradient per Langevin step, then the final energies
-        return (2 * algo.cfg.inference_langevin_steps + 1) * _param_bytes([algo.model])
+        return (2 * algo.cfg.acting_chain_steps + 1) * _param_bytes([algo.model])
     if name in ("bc", "dagger"):
         return _param_bytes([algo.net])
     if name == "act":  # the decoder only (the CVAE encoder is for training)
@@ -169,7 +169,7 @@ def draw_cost(name: str, over: dict, batch: int = 10) -> dict:
                           for _ in range(draws)]
         own = lambda s: s.normal_sequence(draws, cfg.pred_horizon, act)  # noqa: E731
     elif name == "ibc":
-        k, steps = cfg.inference_samples, cfg.inference_langevin_steps
+        k, steps = cfg.inference_samples, cfg.acting_chain_steps
         shared = lambda: (torch.rand((batch * k, act), generator=g),  # noqa: E731
                           [torch.randn((batch * k, act), generator=g) for _ in range(steps)])
         own = lambda s: (s.uniform(-1.1, 1.1, k, act), s.normal(steps, k, act))  # noqa: E731

@@ -30,8 +30,11 @@ action with its counter-examples) and is differentiated with respect to the netw
 (double backward). Adam, lr 1e-4 decayed continuously by 0.99 every 100 steps (TF's
 ExponentialDecay, here `ExponentialLR` with gamma = 0.99^(1/100) stepped per step).
 
-Inference: `inference_samples` (512) uniform samples per observation, `inference_langevin_steps`
-(100) Langevin steps with the same schedule and noise, then the lowest-energy sample (greedy).
+Inference: `inference_samples` (512) uniform samples per observation, the same chain length
+as training's counter-examples (`langevin_steps`, 100; `inference_langevin_steps` may set
+another for experiments) with the same schedule and noise, then the lowest-energy sample
+(greedy). Trained against shorter chains than it acts with, the model meets when acting
+actions whose energy training never raised.
 All rollouts' samples form one chain tensor (n * 512, act). Every random number is drawn on
 the CPU and moved to the device, so a run samples the same on any device: training's from the
 `MINIBATCH` generator step by step; acting's from each rollout's own stream (`reset`), a
@@ -278,7 +281,7 @@ class IBC(Algorithm):
         """The inference chain's start samples (n, K, act) and noise (n, steps, K, act), each
         rollout's from its own stream in one draw, moved to the device in one copy each."""
         cfg, act = self.cfg, self.ctx.act_dim
-        k, steps = cfg.inference_samples, cfg.inference_langevin_steps
+        k, steps = cfg.inference_samples, cfg.acting_chain_steps
         self.streams.check(n)
         return self.streams.uniform(self.lo, self.hi, k, act), self.streams.normal(steps, k, act)
 
@@ -347,7 +350,7 @@ class IBC(Algorithm):
             eg = EnergyGrad(self.model, obs, k)
             init, noise = self._flat_draws(init, chain)
             rows = None if self.device.type == "cuda" else self.chain_rows
-            samples = langevin_fast(eg, init, cfg, cfg.inference_langevin_steps, self.lo, self.hi,
+            samples = langevin_fast(eg, init, cfg, cfg.acting_chain_steps, self.lo, self.hi,
                                     noise, rows)
             energy = eg.energy(samples).view(n, k)
             best = samples.view(n, k, -1)[torch.arange(n, device=samples.device), energy.argmin(1)]
@@ -363,7 +366,7 @@ class IBC(Algorithm):
         obs = self.features(obs_window)
         if init is None:
             init, chain = self.acting_draws(obs.shape[0])
-        samples = self.chain(obs, cfg.inference_samples, cfg.inference_langevin_steps,
+        samples = self.chain(obs, cfg.inference_samples, cfg.acting_chain_steps,
                              *self._flat_draws(init, chain))
         n, k, _ = samples.shape
         energy = self.model(obs.repeat_interleave(k, 0), samples.reshape(n * k, -1)).view(n, k)
@@ -373,8 +376,10 @@ class IBC(Algorithm):
     RANK_SAMPLES = 64  # uniform actions the expert's energy is ranked among (held out)
 
     def heldout(self, data, rows, streams, generator) -> dict:
-        """InfoNCE on held-out pairs (counter-examples from a training-length chain drawn on
-        `generator`), the Langevin argmin at the inference settings, and diagnostics: the
+        """InfoNCE on held-out pairs, its counter-examples from the acting chain's length
+        (drawn on `generator`: what acting meets, not what training pushed up, when the two
+        lengths differ; then `loss_training_chain` is the one against training's length too),
+        the Langevin argmin at the inference settings, and diagnostics: the
         expert action's energy rank among `RANK_SAMPLES` uniform actions (`rank_median`,
         `top1`: ranked first), the inference chain's mean energy drop (`langevin_drop`) and
         how the chosen action's energy compares with the expert action's: `energy_gap`, the
@@ -390,12 +395,19 @@ class IBC(Algorithm):
         n, k = len(obs), cfg.counter_examples
         shape = (n * k, self.ctx.act_dim)
         init = uniform(shape, self.lo, self.hi, generator, self.device)
-        negatives = self.chain(obs, k, cfg.langevin_steps, init,
-                               generator_noise(generator, shape, self.device))
-        energy = self.model(obs.repeat_interleave(1 + k, 0),
-                            torch.cat([a_star.unsqueeze(1), negatives], 1).reshape(n * (1 + k), -1))
-        nce = nn.functional.cross_entropy(-energy.view(n, 1 + k) / cfg.temperature,
-                                          torch.zeros(n, dtype=torch.long, device=self.device))
+        noise = generator_noise(generator, shape, self.device)
+
+        def info_nce(steps: int) -> float:
+            negatives = self.chain(obs, k, steps, init, noise)
+            pairs = torch.cat([a_star.unsqueeze(1), negatives], 1).reshape(n * (1 + k), -1)
+            energy = self.model(obs.repeat_interleave(1 + k, 0), pairs)
+            return float(nn.functional.cross_entropy(
+                -energy.view(n, 1 + k) / cfg.temperature,
+                torch.zeros(n, dtype=torch.long, device=self.device)))
+
+        nce = info_nce(cfg.acting_chain_steps)
+        extra = ({} if cfg.acting_chain_steps == cfg.langevin_steps
+                 else {"loss_training_chain": info_nce(cfg.langevin_steps)})
         m = self.RANK_SAMPLES
         uni = uniform((n * m, self.ctx.act_dim), self.lo, self.hi, generator, self.device)
         e_uni = self.model(obs.repeat_interleave(m, 0), uni).view(n, m)
@@ -411,7 +423,7 @@ class IBC(Algorithm):
             self.streams = saved
         e_end = self.model(obs, self.act_norm(pred))
         gap = (e_star - e_end).flatten()
-        return {"loss": float(nce), "baseline_loss": float(torch.log(torch.tensor(1.0 + k))),
+        return {"loss": nce, **extra, "baseline_loss": float(torch.log(torch.tensor(1.0 + k))),
                 "pred": pred, "target": expert, "rank_median": float(rank.median()),
                 "top1": float((rank == 0).float().mean()),
                 "langevin_drop": float(e0.mean() - e_end.mean()),

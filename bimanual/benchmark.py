@@ -53,8 +53,13 @@ def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = 
     int they are derived from (the caller seeds the env).
     Besides return, success and steps, the result counts what went wrong: episodes whose
     physics diverged (`unstable_episodes`; the env charged them the worst reward up to the
-    horizon), invalid 6-D rotations in the policy's actions and singular OSC steps.
+    horizon), invalid 6-D rotations in the policy's actions and singular OSC steps; and
+    `action_change`, the mean |v_t - v_(t-1)| (m/s, per velocity coordinate) of the commanded
+    velocities between consecutive steps of a rollout: a policy whose action jumps from step
+    to step (a sampler that lands somewhere else each time) shows it beside the demos' own.
     `on_step(steps_so_far)` is called after every batched step (progress display)."""
+    from bimanual.task import ACTION_VELOCITY
+
     n = env.n
     t0 = time.perf_counter()
     before = env.counters()
@@ -67,8 +72,14 @@ def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = 
     lengths = torch.zeros(n, dtype=torch.int64)
     obs_log, act_log, ep_log = [], [], []
     steps = 0
+    velocity, change, changes = None, 0.0, 0
     while not done.all():
         td = policy(td)
+        now = td["action"].reshape(n, -1)[:, ACTION_VELOCITY].double()
+        if velocity is not None:  # a live rollout was live at the step before too
+            change += float((now - velocity).abs()[~done].sum())
+            changes += int((~done).sum()) * len(ACTION_VELOCITY)
+        velocity = now
         if keep_samples:
             live = torch.nonzero(~done).squeeze(1)
             obs_log.append(td["observation"].reshape(n, -1)[live])
@@ -95,6 +106,7 @@ def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = 
         "unstable_episodes": int(unstable.sum()),
         "invalid_rotations": int(after["invalid_rotations"] - before["invalid_rotations"]),
         "singular_steps": int(after["singular_steps"] - before["singular_steps"]),
+        "action_change": change / changes if changes else 0.0,
         "returns": returns.tolist(),
         "lengths": lengths.tolist(),
         "successes": success.tolist(),
@@ -103,6 +115,18 @@ def run_evaluation(env, policy, seed: int | list[int] = 0, keep_samples: bool = 
         res["samples"] = {"observation": torch.cat(obs_log).numpy(),
                           "action": torch.cat(act_log).numpy(), "rollout": torch.cat(ep_log).numpy()}
     return res
+
+
+def action_change(actions: np.ndarray, episode: np.ndarray) -> float:
+    """Mean |v_t - v_(t-1)| (m/s, per velocity coordinate) of the commanded velocities over
+    consecutive steps of the same episode (rows in time order within each episode): what
+    `run_evaluation` reports of a policy's rollouts, here of any set of episodes (the demos)."""
+    from bimanual.task import ACTION_VELOCITY
+
+    actions, episode = np.asarray(actions), np.asarray(episode)
+    same = episode[1:] == episode[:-1]
+    steps = np.abs(np.diff(actions[:, ACTION_VELOCITY].astype(np.float64), axis=0))[same]
+    return float(steps.mean()) if len(steps) else 0.0
 
 
 class PolicyAdapter:

@@ -44,8 +44,9 @@ from bimanual.scene import Scene
 from bimanual.sim import Simulation
 
 OBS_DIM, ACT_DIM = 36, 18
-_ROT_IDX = np.r_[0:6, 9:15]
-_VEL_IDX = np.array([6, 7, 8, 15, 16, 17])
+# the action's layout, per arm: a 6-D delta rotation, then the flange's velocity (m/s)
+ACTION_ROTATION = np.r_[0:6, 9:15]
+ACTION_VELOCITY = np.array([6, 7, 8, 15, 16, 17])
 
 
 class Status(NamedTuple):
@@ -190,9 +191,9 @@ class QuadInsertBatch:
         """Decode the actions into pose errors and compute the OSC torques (written into ctrl
         unless write=False; held for the substeps): target = measured pose advanced by the
         delta rotation and dt * velocity."""
-        R, valid = decode_6d(actions[:, _ROT_IDX].reshape(-1, 2, 6))
+        R, valid = decode_6d(actions[:, ACTION_ROTATION].reshape(-1, 2, 6))
         self.invalid_rotations[rows] += (~valid).sum(1)
-        vel = actions[:, _VEL_IDX].reshape(-1, 2, 3)
+        vel = actions[:, ACTION_VELOCITY].reshape(-1, 2, 3)
         err = self.osc.saturate(-self._dt * vel, -matrix_rotvec(R))
         sel = self._sel(rows)
         self.last_error[sel] = err

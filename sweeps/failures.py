@@ -73,13 +73,10 @@ def phase(success: bool, end_xy_mm: float, bands: Bands) -> str:
 
 
 def action_change(actions: np.ndarray, episode: np.ndarray) -> float:
-    """Mean |v_t - v_(t-1)| (m/s) of the commanded velocities over consecutive steps of the
-    same episode (rows in time order within each episode)."""
-    from algorithms.common.validation import POS  # lazy: it loads torch
+    """`bimanual.benchmark.action_change`, rounded for the report."""
+    from bimanual.benchmark import action_change as mean_change
 
-    same = episode[1:] == episode[:-1]
-    steps = np.abs(np.diff(actions[:, POS], axis=0))[same]
-    return round(float(steps.mean()), 4) if len(steps) else 0.0
+    return round(mean_change(actions, episode), 4)
 
 
 def analyse(obs: np.ndarray, actions: np.ndarray, rollout: np.ndarray, successes: list[bool],

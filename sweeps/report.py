@@ -256,14 +256,15 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
         md = tdir / f"evaluations_{b}.md"
         md.write_text(tables.captioned_markdown(grid))
         per_run = ("successes", "returns", "velocity_errors", "velocity_baselines",
-                   "other_successes", "batch_successes", "batch_returns")
+                   "other_successes", "batch_successes", "batch_returns", "action_changes")
         flat = [dict({k: v for k, v in r.items() if k not in per_run}, eval_index=k + 1,
                      success_pct=r["successes"][k], return_mean=r["returns"][k],
                      velocity_error=r["velocity_errors"][k],
                      velocity_baseline=r["velocity_baselines"][k],
                      other_mode_success_pct=r["other_successes"][k],
                      batch_success_pct=r["batch_successes"][k],
-                     batch_return=r["batch_returns"][k])
+                     batch_return=r["batch_returns"][k],
+                     action_change=r["action_changes"][k])
                 for r in per_eval for k in range(len(r["successes"]))]
         page.links([tables.write_csv(tdir / f"evaluations_{b}.csv", flat), md])
         echo += [grid.caption, grid.markdown()]
@@ -279,6 +280,13 @@ def write_budget(page: Page, runs: list[Run], budget: str, s: tables.Settings, f
             page.grid(modes)
             md = tdir / f"modes_{b}.md"
             md.write_text(tables.captioned_markdown(modes))
+            page.links([md])
+        jumps = tables.action_change_grid(per_eval, budget)
+        if jumps is not None:
+            page.heading("Step-to-step action change at every evaluation, beside the demos'", 3)
+            page.grid(jumps)
+            md = tdir / f"action_change_{b}.md"
+            md.write_text(tables.captioned_markdown(jumps))
             page.links([md])
 
     sens = tables.sensitivity_table(runs, s)

@@ -645,7 +645,9 @@ def evaluation_rows(runs: list[Run]) -> list[dict]:
                         batch_successes=[_pct((e.get("collection") or {}).get("true_success_rate"))
                                          for e in r.evaluations],
                         batch_returns=[(e.get("collection") or {}).get("true_return_mean", math.nan)
-                                       for e in r.evaluations]))
+                                       for e in r.evaluations],
+                        action_changes=[e.get("action_change", math.nan) for e in r.evaluations],
+                        demos_action_change=r.results.get("demos_action_change", math.nan)))
     return out
 
 
@@ -719,6 +721,28 @@ def modes_grid(rows: list[dict], budget: str) -> "Grid | None":
                               f"(the same starts and streams) / the training collections since "
                               f"the previous evaluation (their true env outcome; GAIL and DAgger), "
                               f"'-' where not measured, budget={budget}.")
+
+
+def action_change_grid(rows: list[dict], budget: str) -> "Grid | None":
+    """How much a policy's commanded velocity jumps from one control step to the next, at
+    every evaluation, beside the demos' own: a policy whose action jumps (a sampler landing
+    somewhere else each step) fails even with a small average action error. None when no run
+    recorded it (records made before evaluations measured it)."""
+    rows = [r for r in rows if any(math.isfinite(v) for v in r["action_changes"])]
+    if not rows:
+        return None
+    n = max(len(r["action_changes"]) for r in rows)
+
+    def ms(v: float) -> str:
+        return "-" if not math.isfinite(v) else f"{v:.3f}"
+
+    body = [_run_columns(r) + [ms(r["demos_action_change"])]
+            + [ms(v) for v in r["action_changes"]] + [""] * (n - len(r["action_changes"]))
+            for r in rows]
+    header = RUN_HEADER + ["demos"] + [f"eval {k + 1}" for k in range(n)]
+    return Grid(header, body, f"Step-to-step change of the commanded velocity (m/s per "
+                              f"coordinate, mean over the evaluation's rollouts) at every "
+                              f"evaluation, beside the training demos' own, budget={budget}.")
 
 
 def captioned_markdown(grid: "Grid") -> str:

@@ -109,3 +109,51 @@ def test_evaluate_takes_a_run_or_a_policy(tmp_path):
                            env=env, capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and message in r.stderr, r.stderr[-1500:]
     assert not list(Path(tmp_path).iterdir())
+
+
+class CountdownEnv:
+    """n simulations; simulation i ends after lengths[i] steps (no physics)."""
+
+    def __init__(self, lengths):
+        self.lengths, self.n, self.t = torch.tensor(lengths), len(lengths), 0
+
+    def counters(self):
+        return {"invalid_rotations": 0, "singular_steps": 0}
+
+    def reset(self):
+        self.t = 0
+        return TensorDict({"observation": torch.zeros(self.n, 36)}, [self.n])
+
+    def step(self, td):
+        self.t += 1
+        flags = torch.zeros(self.n, 1, dtype=torch.bool)
+        nxt = TensorDict({"observation": torch.zeros(self.n, 36), "reward": torch.zeros(self.n, 1),
+                          "success": flags, "unstable": flags,
+                          "done": (self.t >= self.lengths).unsqueeze(1)}, [self.n])
+        return td.set("next", nxt)
+
+
+def test_an_evaluation_measures_the_step_to_step_action_change_of_live_rollouts():
+    """Rollout 0 flips its velocities between +1 and -1 (a change of 2 m/s per step) for its 3
+    steps; rollout 1 holds them for 5: over the 2 + 4 consecutive pairs, 2 x 2 / 6. What a
+    finished rollout's policy output does afterwards counts for nothing; the demos' figure is
+    the same measure over a dataset's episodes."""
+    from bimanual.task import ACTION_VELOCITY
+
+    class Flipping:
+        def reset(self, n, seeds=None):
+            self.t = 0
+
+        def __call__(self, td):
+            a = torch.zeros(td.batch_size[0], 18)
+            a[0, ACTION_VELOCITY] = (-1.0) ** self.t
+            a[1, ACTION_VELOCITY] = 0.5
+            self.t += 1
+            return td.set("action", a)
+
+    res = benchmark.run_evaluation(CountdownEnv([3, 5]), Flipping(), keep_samples=True)
+    assert res["action_change"] == pytest.approx(4 / 6)
+    samples = res["samples"]
+    order = np.lexsort((np.arange(len(samples["rollout"])), samples["rollout"]))
+    assert benchmark.action_change(samples["action"][order], samples["rollout"][order]) \
+        == pytest.approx(4 / 6)

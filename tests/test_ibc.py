@@ -151,6 +151,36 @@ def test_heldout_energy_gap_tells_a_missed_basin_from_a_model_that_prefers_anoth
         assert (out["energy_gap"] > 0.1) if below else (out["energy_gap"] <= 0.0)
 
 
+@pytest.mark.parametrize("budget", ["paper", "cpu", "smoke"])
+def test_one_chain_length_drives_training_negatives_and_acting(budget):
+    """As in the reference: no budget trains against shorter chains than it acts with."""
+    cfg = algo_config("ibc", budget)
+    assert cfg.inference_langevin_steps is None
+    assert cfg.acting_chain_steps == cfg.langevin_steps
+    assert algo_config("ibc", budget, inference_langevin_steps=7).acting_chain_steps == 7
+
+
+def test_heldout_infonce_is_measured_against_the_acting_chain():
+    """With the chains' lengths apart, `loss` is the InfoNCE against acting-length negatives
+    (the same number as a model whose one chain has that length, from the same draws) and
+    `loss_training_chain` the one against training's; with one length, there is one number."""
+    ds = EpisodesDataset(lengths=(20, 20), obs_dim=3, act_dim=2)
+    rows = torch.arange(0, 40, 5)
+
+    def heldout(**settings):
+        torch.manual_seed(0)
+        algo = make("ibc", dict(TINY, **settings), context(ds))  # untrained: the same weights
+        with torch.no_grad():
+            return algo.heldout(ds.data, rows, RolloutStreams(row_seeds(0, len(rows))),
+                                torch.Generator().manual_seed(0))
+
+    apart = heldout(langevin_steps=2, inference_langevin_steps=30)
+    one = heldout(langevin_steps=30, inference_langevin_steps=None)
+    assert "loss_training_chain" not in one
+    assert apart["loss"] == one["loss"]
+    assert apart["loss_training_chain"] != apart["loss"]
+
+
 # ----------------------------------------------------------------------------- learning
 @pytest.mark.slow
 def test_infonce_learns_a_toy_function():

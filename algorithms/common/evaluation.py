@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 # the protocol's rollouts themselves belong to the benchmark (any policy is scored by them)
-from bimanual.benchmark import run_evaluation, scheduled_evaluation  # noqa: F401
+from bimanual.benchmark import action_change, run_evaluation, scheduled_evaluation  # noqa: F401
 from bimanual.stats import json_number
 
 
@@ -24,9 +24,9 @@ def evaluation_steps(total: int, num_evals: int) -> list[int]:
 
 EVAL_KEYS = ("step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
              "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-             "training", "validation", "device", "mode", "other_mode", "collection")
+             "action_change", "training", "validation", "device", "mode", "other_mode", "collection")
 OTHER_MODE_KEYS = ("return_mean", "return_se", "success_rate", "returns", "lengths", "successes",
-                   "wall_s")
+                   "action_change", "wall_s")
 # the true outcome of a training collection's episodes, logged by GAIL and DAgger every iteration
 TRUTH_KEYS = ("collect/true_return_mean", "collect/true_length_mean", "collect/true_success_rate")
 

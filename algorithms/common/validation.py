@@ -26,9 +26,10 @@ import numpy as np
 import torch
 
 from bimanual.rotations import decode_6d
+from bimanual.task import ACTION_ROTATION, ACTION_VELOCITY
 
-ROT = [*range(0, 6), *range(9, 15)]   # per arm: 6-D delta rotation, then velocity (3)
-POS = [6, 7, 8, 15, 16, 17]
+ROT = ACTION_ROTATION.tolist()   # per arm: 6-D delta rotation, then velocity (3)
+POS = ACTION_VELOCITY.tolist()
 
 
 @dataclass

@@ -22,7 +22,7 @@ class IBCConfig(AlgoConfig):
     dropout: float = setting("dropout rate in the trunk")
     obs_history: int = setting("observations the energy sees: [o_{t-1}, o_t] for 2")
     counter_examples: int = setting("Langevin negatives per expert action")
-    langevin_steps: int = setting("Langevin chain length for the counter-examples")
+    langevin_steps: int = setting("Langevin chain length, for the counter-examples and for acting")
     langevin_step_init: float = setting("Langevin step size at the chain's start")
     langevin_step_final: float = setting("Langevin step size at the chain's end")
     langevin_power: float = setting("polynomial decay of the step size")
@@ -32,16 +32,28 @@ class IBCConfig(AlgoConfig):
     grad_penalty_weight: float = setting("weight of the energy's gradient penalty (0: off)")
     grad_penalty_margin: float = setting("gradient norm above which the penalty applies")
     inference_samples: int = setting("uniform samples per decision at acting time")
-    inference_langevin_steps: int = setting("Langevin steps per decision at acting time")
+    inference_langevin_steps: int | None = setting(
+        "acting chain length when it differs from training's (experiments); null: langevin_steps")
     temperature: float = setting("InfoNCE softmax temperature")
     log_every: int = setting("gradient steps between training logs")
+
+    @property
+    def acting_chain_steps(self) -> int:
+        """One chain length for training's negatives and for acting, as the reference has it:
+        a model trained against short chains' negatives meets, when acting, actions that
+        training never pushed up."""
+        if self.inference_langevin_steps is None:
+            return self.langevin_steps
+        return self.inference_langevin_steps
 
     def validate(self) -> None:
         self.need_positive("iterations", "batch_size", "lr", "lr_decay_steps", "depth", "width",
                            "obs_history", "counter_examples", "langevin_steps",
                            "langevin_step_init", "langevin_step_final", "langevin_power",
-                           "langevin_delta_clip", "inference_samples",
-                           "inference_langevin_steps", "temperature", "log_every")
+                           "langevin_delta_clip", "inference_samples", "temperature",
+                           "log_every")
+        if self.inference_langevin_steps is not None:
+            self.need_positive("inference_langevin_steps")
         self.need_range("lr_decay", 0.0, 1.0, lo_open=True)
         self.need_choice("activation", list(ACTIVATIONS))
         self.need_range("dropout", 0.0, 1.0, hi_open=True)

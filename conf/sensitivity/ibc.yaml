@@ -4,9 +4,9 @@
 # options. k = 12 as the reference's, whose IBC has 12 best-value settings: ten are
 # settings here (its 150 iterations x 100 fused steps are `iterations`); two are not (the
 # Langevin fraction: all our negatives come from Langevin; the replay capacity: minibatches
-# come from the whole data set), and their columns go to the inference chain (the reference's
-# one Langevin-iteration count drove both chains) and to the chain's initial step (with the
-# fraction, what decides how far negatives move from uniform). Levels at the paper's best
+# come from the whole data set), and their columns go to the chain's initial step and to its
+# per-step clip (with the fraction, what decides how far negatives move from uniform; one
+# chain length drives training's negatives and acting, as the reference's one count did). Levels at the paper's best
 # values (the reference's search space and best values):
 lr: numeric                        # 1e-4 -> 8.5e-5 / 1.15e-4
 batch_size: numeric                # 512 -> 435 / 589
@@ -19,7 +19,7 @@ dropout:                           # the best is 0, which has no +-15 %: the ref
   min: 0.0
   max: 0.9
 counter_examples: numeric          # 32 -> 27 / 37
-langevin_steps: numeric            # training chain: 100 -> 85 / 115
-inference_langevin_steps: numeric  # inference chain: 100 -> 85 / 115
+langevin_steps: numeric            # both chains: 100 -> 85 / 115
 inference_samples: numeric         # 512 -> 435 / 589
 langevin_step_init: numeric        # 0.1 -> 0.085 / 0.115 (decays to langevin_step_final 1e-5)
+langevin_delta_clip: numeric       # 0.1 -> 0.085 / 0.115 (each step's move, per coordinate)

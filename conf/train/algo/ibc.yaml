@@ -11,7 +11,7 @@ activation: relu
 dropout: 0.0
 obs_history: 2             # the energy sees [o_{t-1}, o_t]
 counter_examples: 32       # Langevin negatives per expert action
-langevin_steps: 100        # chain length for the counter-examples
+langevin_steps: 100        # chain length, for the counter-examples and for acting
 langevin_step_init: 0.1
 langevin_step_final: 1.0e-5
 langevin_power: 2.0        # polynomial decay of the step size
@@ -21,6 +21,6 @@ uniform_margin: 0.05       # sampling box = the data's action range +- 5 %
 grad_penalty_weight: 1.0   # 0 disables the penalty
 grad_penalty_margin: 1.0
 inference_samples: 512
-inference_langevin_steps: 100
+inference_langevin_steps: null  # another acting chain length (experiments); null: langevin_steps
 temperature: 1.0           # InfoNCE softmax temperature
 log_every: 100

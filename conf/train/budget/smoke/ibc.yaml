@@ -4,4 +4,3 @@ log_every: 10
 counter_examples: 4
 langevin_steps: 5
 inference_samples: 16
-inference_langevin_steps: 5
