@@ -138,6 +138,12 @@ class HoleAdapterConfig:
     handle_y_right: float = MISSING
     handle_y_left: float = MISSING
     flap_size: List[float] = MISSING
+    # how each flap's hole is built: `box_ring` (`ring_pieces` boxes whose inner faces sit at
+    # `hole_radius`, out to `ring_outer_radius`, then four strips) or `prisms` (the reference's
+    # profile: a `ring_pieces`-gon hole with its vertices at `hole_radius`, the flap tiled by one
+    # convex prism per edge out to the flap's edge). A default: configs saved before the
+    # setting existed were box rings
+    hole_shape: str = "box_ring"
     hole_radius: float = MISSING
     ring_pieces: int = MISSING
     ring_outer_radius: float = MISSING
@@ -336,6 +342,9 @@ def scene_variants() -> list[str]:
     return sorted(p.stem for p in (CONF_DIR / "scene").glob("*.yaml"))
 
 
+HOLE_SHAPES = ("box_ring", "prisms")
+
+
 def validate_env_config(cfg) -> EnvConfig:
     """Merge a (possibly partial) env config onto the typed schema; unknown keys or wrong
     types raise with the offending key named."""
@@ -359,6 +368,12 @@ def _check_ranges(c: EnvConfig) -> None:
 
     p = c.scene.physics
     need(p.timestep > 0, "scene.physics.timestep", "must be > 0")
+    h = c.scene.hole_adapter
+    need(h.hole_shape in HOLE_SHAPES, "scene.hole_adapter.hole_shape",
+         f"must be one of {', '.join(HOLE_SHAPES)}, got {h.hole_shape!r}")
+    need(h.ring_pieces >= 8, "scene.hole_adapter.ring_pieces", "must be >= 8")
+    need(0 < h.hole_radius < min(h.flap_size[:2]) / 2, "scene.hole_adapter.hole_radius",
+         "must be > 0 and leave the flap around the hole")
     need(p.n_substeps >= 1, "scene.physics.n_substeps", "must be >= 1")
     need(c.task.train_horizon >= 1 and c.task.eval_horizon >= 1, "task.*_horizon", "must be >= 1")
     need(0 < c.task.ewma_alpha <= 1, "task.ewma_alpha", "must be in (0, 1]")

@@ -44,12 +44,20 @@ __all__ = ["OriginalDemo", "load_demos", "save_demos", "config_fingerprint", "ge
            "main"]
 
 
+# scene settings added after datasets were made, with the value every earlier one had: at
+# that value they leave a fingerprint as it was, so those datasets and records still match
+SETTINGS_ADDED_SINCE_DATASETS = (("hole_adapter", "hole_shape", "box_ring"),)
+
+
 def config_fingerprint(cfg, with_noise: bool = False) -> str:
     """Hash of everything that shapes a demo (scene, controller, task, grip) and, for expert
     datasets, also the expert and the noise: a cache key, and the identity that datasets are
     checked against."""
     asdict = dataclasses.asdict
     payload = {k: asdict(getattr(cfg, k)) for k in ("scene", "controller", "task")}
+    for group, key, before in SETTINGS_ADDED_SINCE_DATASETS:  # at that value: as they were
+        if payload["scene"][group].get(key) == before:
+            del payload["scene"][group][key]
     payload["grip"] = [cfg.noise.strong_grip, cfg.noise.strong_grip_factor]
     if with_noise:
         payload["expert"] = asdict(cfg.expert)

@@ -179,3 +179,27 @@ def test_make_env_takes_the_scene(demos):
         make_env("zero_noise", scene="realistic", demos=demos)  # start states of the reference
     with pytest.raises(ValueError, match="unknown scene 'nope'; valid ones: realistic, reference"):
         make_env("zero_noise", scene="nope", demos=demos)
+
+
+@pytest.mark.slow
+def test_the_insertion_margin_study_seats_an_unbiased_insertion_in_both_geometries(tmp_path):
+    """`python -m sweeps.insertion_margin` on one start: the expert's own insertion seats in
+    both hole geometries, and a record says so; a negative bias is refused with its name."""
+    import json
+    import subprocess
+    import sys
+
+    from helpers import ROOT
+
+    out = tmp_path / "margin.json"
+    r = subprocess.run([sys.executable, "-m", "sweeps.insertion_margin", "demos=1", "biases=[0.0]",
+                        f"out={out}", "progress=false"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rec = json.loads(out.read_text())
+    for name in ("box_ring", "prisms"):
+        g = rec["geometries"][name]
+        assert g["biases"][0]["seated"] == 1 and g["margin"] == 0.0
+    bad = subprocess.run([sys.executable, "-m", "sweeps.insertion_margin", "biases=[-0.1]",
+                          f"out={tmp_path / 'bad.json'}"], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode != 0 and "biases=[-0.1] must be" in bad.stderr
+    assert not (tmp_path / "bad.json").exists()

@@ -2,8 +2,9 @@
 
 PegAdapter: a plate, four stands and four chamfered pins (Ø10 mm); welded to the world or free
 on the floor, as the scene's variant says.
-HoleAdapter: a light bar with two handles and four flaps, each flap a ring of convex boxes
-around an Ø11 mm hole, so MuJoCo collides with a real hole (1 mm diametral clearance).
+HoleAdapter: a light bar with two handles and four flaps, each flap tiled by convex pieces
+around an Ø11 mm hole (a ring of boxes, or the reference's 32-gon profile as prisms), so MuJoCo
+collides with a real hole (1 mm diametral clearance): it collides a mesh as its convex hull.
 """
 from __future__ import annotations
 
@@ -88,6 +89,33 @@ def hole_ring_boxes(cfg: HoleAdapterConfig):
     return pieces
 
 
+def hole_prisms(cfg: HoleAdapterConfig) -> list[np.ndarray]:
+    """Vertices (8, 3) of the convex prisms that tile one flap around its hole, flap frame.
+
+    The hole is a `ring_pieces`-gon whose vertices lie at the hole radius (the reference's
+    32-gon profile); piece k is the part of the square flap between the rays through polygon
+    vertices k and k + 1, outside edge k: convex (a wedge of the square, cut by a chord), its
+    outer side along the flap's edge (a flap corner between the rays adds a vertex)."""
+    fx, fy, fz = (s / 2 for s in cfg.flap_size)
+    n, r = cfg.ring_pieces, cfg.hole_radius
+
+    def on_edge(a: float) -> list[float]:  # where the ray at angle a leaves the flap
+        c, s_ = math.cos(a), math.sin(a)
+        t = min(fx / abs(c) if abs(c) > 1e-12 else math.inf, fy / abs(s_) if abs(s_) > 1e-12 else math.inf)
+        return [t * c, t * s_]
+
+    corners = [(math.atan2(sy * fy, sx * fx) % (2 * math.pi), [sx * fx, sy * fy])
+               for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    pieces = []
+    for k in range(n):
+        a0, a1 = 2 * math.pi * k / n, 2 * math.pi * (k + 1) / n
+        outline = [[r * math.cos(a0), r * math.sin(a0)], on_edge(a0)]
+        outline += [xy for a, xy in sorted(corners) if a0 + 1e-12 < a < a1 - 1e-12]
+        outline += [on_edge(a1), [r * math.cos(a1), r * math.sin(a1)]]
+        pieces.append(np.asarray([[x, y, z] for z in (0.0, 2 * fz) for x, y in outline]))
+    return pieces
+
+
 class HoleAdapter(composer.Entity):
     def _build(self, cfg: HoleAdapterConfig):
         model = mjcf.RootElement(model="hole_adapter")
@@ -111,7 +139,15 @@ class HoleAdapter(composer.Entity):
                 "geom", name=f"handle_{side}", type="box", size=[hx / 2, hy / 2, hz / 2],
                 pos=[0, y, cfg.handle_z + hz / 2], **common)
         self.hole_geoms = []
+        if cfg.hole_shape == "prisms":  # one mesh per piece, shared by the four flaps
+            meshes = [model.asset.add("mesh", name=f"hole_piece{j}", vertex=v.ravel().tolist())
+                      for j, v in enumerate(hole_prisms(cfg))]
         for i, (x, y) in enumerate(cfg.hole_xy):
+            if cfg.hole_shape == "prisms":
+                for j, mesh in enumerate(meshes):
+                    self.hole_geoms.append(body.add("geom", name=f"flap{i}_{j}", type="mesh",
+                                                    mesh=mesh, pos=[x, y, 0.0], **ring))
+                continue
             for j, (p, s, yaw) in enumerate(hole_ring_boxes(cfg)):
                 self.hole_geoms.append(body.add(
                     "geom", name=f"flap{i}_{j}", type="box", size=s,

@@ -75,6 +75,7 @@ scene:
     handle_y_right: -0.175
     handle_y_left: 0.325
     flap_size: [0.04, 0.04, 0.005]
+    hole_shape: box_ring   # box_ring: 16 boxes around the hole | prisms: the reference's 32-gon profile (docs/task.md)
     hole_radius: 0.0055
     ring_pieces: 16
     ring_outer_radius: 0.01

@@ -55,6 +55,7 @@ algo:
   vf_activation: relu
   vf_max_kl: 0.01
   vf_damping: 0.1
+  vf_fvp_fraction: 1.0
   disc_hidden:
   - 256
   - 256
