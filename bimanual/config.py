@@ -343,6 +343,9 @@ def scene_variants() -> list[str]:
 
 
 HOLE_SHAPES = ("box_ring", "prisms")
+# scene settings added after datasets were made, with the value every earlier one had: at
+# that value they leave a fingerprint as it was, so those datasets and records still match
+SETTINGS_ADDED_SINCE_DATASETS = (("hole_adapter", "hole_shape", "box_ring"),)
 
 
 def validate_env_config(cfg) -> EnvConfig:

@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from bimanual import cpu_numerics, seeding
-from bimanual.config import CONF_ROOT, REPO_DIR, attempt_limit, load_env_config
+from bimanual.config import (CONF_ROOT, REPO_DIR, SETTINGS_ADDED_SINCE_DATASETS, attempt_limit,
+                             load_env_config)
 from bimanual.course import OriginalDemo, load_demos, save_demos  # also re-exported
 from bimanual.dataset import DatasetError, code_version, dataset_dir, generation_lock, write_dataset
 from bimanual.expert import PathInsertionExpert, PickupFailed, WaypointExpert, expert_episode
@@ -42,11 +43,6 @@ from bimanual.task import QuadInsert
 __all__ = ["OriginalDemo", "load_demos", "save_demos", "config_fingerprint", "generate_demos",
            "default_start_demos", "demo_seed", "episode_seed", "ensure_dataset", "build_dataset",
            "main"]
-
-
-# scene settings added after datasets were made, with the value every earlier one had: at
-# that value they leave a fingerprint as it was, so those datasets and records still match
-SETTINGS_ADDED_SINCE_DATASETS = (("hole_adapter", "hole_shape", "box_ring"),)
 
 
 def config_fingerprint(cfg, with_noise: bool = False) -> str:

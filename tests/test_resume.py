@@ -63,6 +63,25 @@ def test_runs_saved_before_a_setting_existed_still_match(tmp_path):
         check_resumable(tmp_path, OmegaConf.create(now))
 
 
+def test_runs_saved_before_the_hole_shape_existed_resume_with_the_box_ring(tmp_path):
+    """env.scene.hole_adapter.hole_shape came after runs were on disk (nested three deep):
+    their saved scene is the box ring, so they resume at box_ring and at nothing else."""
+    from omegaconf import OmegaConf
+
+    from algorithms.common.run_settings import ConfigError, check_resumable
+
+    def config(**hole):
+        return {"seed": 0, "eval": {"horizon": 9, "workers": 1}, "algo": {"name": "bc"},
+                "data": {"root": "data/datasets", "max_attempts": None},
+                "env": {"name": "zero_noise",
+                        "scene": {"hole_adapter": {"hole_radius": 0.0055, **hole}}}}
+
+    (tmp_path / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(config())))
+    check_resumable(tmp_path, OmegaConf.create(config(hole_shape="box_ring")))  # no error
+    with pytest.raises(ConfigError, match="differs in: env"):
+        check_resumable(tmp_path, OmegaConf.create(config(hole_shape="prisms")))
+
+
 def test_a_gail_run_saved_before_the_value_fits_subsample_reads_as_the_whole_batch(tmp_path):
     """GAIL's vf_fvp_fraction came after GAIL runs were recorded: their saved settings build
     the whole-batch value fit they trained with, and resume only with that value."""

@@ -13,7 +13,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from algorithms.config import AlgoConfig, typed_config, with_added_settings
-from bimanual.config import attempt_limit
+from bimanual.config import SETTINGS_ADDED_SINCE_DATASETS, attempt_limit
 
 
 class ConfigError(ValueError):
@@ -28,10 +28,26 @@ INTEGER_KEYS = ("demos", "seed", "threads", "checkpoint_every", "stop_after_eval
 # keys that may change between a run and its resume (a GPU run may resume on a CPU)
 RESUMABLE_KEYS = ("threads", "logger", "progress", "device", "checkpoint_every",
                   "stop_after_evals")
-# settings added after runs were already on disk, with the value that behaves as those runs
-# did: a saved config without them still matches when they have this value
+# settings added after runs were already on disk (their path in the config), with the value
+# that behaves as those runs did: a saved config without them still matches at this value
 ADDED_SETTINGS = {("eval", "workers"): 1, ("algo", "workers"): 1, ("eval", "save_all_rollouts"): False,
-                  ("data", "max_attempts"): None, ("eval", "other_mode"): False}
+                  ("data", "max_attempts"): None, ("eval", "other_mode"): False,
+                  **{("env", "scene", group, key): before
+                     for group, key, before in SETTINGS_ADDED_SINCE_DATASETS}}
+
+
+def _fill_added_settings(saved: dict, now: dict) -> None:
+    """Give a saved config the settings added since it was written, where `now` has them at
+    the value that behaves as it did."""
+    for path, value in ADDED_SETTINGS.items():
+        *parents, key = path
+        saved_group, now_group = saved, now
+        for name in parents:
+            saved_group = saved_group.get(name) if isinstance(saved_group, dict) else None
+            now_group = now_group.get(name) if isinstance(now_group, dict) else None
+        if (isinstance(saved_group, dict) and isinstance(now_group, dict)
+                and key not in saved_group and now_group.get(key) == value):
+            saved_group[key] = value
 
 
 def check_device_name(name: str) -> None:
@@ -115,10 +131,7 @@ def check_resumable(run_dir: Path, cfg: DictConfig) -> None:
     now = OmegaConf.to_container(OmegaConf.create(OmegaConf.to_yaml(cfg, resolve=True)))
     if "budget" not in saved:  # runs from before the budget was a setting: it is in their path
         saved["budget"] = now.get("budget")
-    for (group, key), value in ADDED_SETTINGS.items():
-        if (isinstance(saved.get(group), dict) and key not in saved[group]
-                and now.get(group, {}).get(key) == value):
-            saved[group][key] = value
+    _fill_added_settings(saved, now)
     if isinstance(saved.get("algo"), dict):  # the schema's own, for any value now
         saved["algo"] = with_added_settings(saved["algo"])
     diff = sorted(k for k in set(saved) | set(now)
