@@ -147,10 +147,9 @@ def learned_rewards(disc: Discriminator, actor: GaussianActor, obs, act, unstabl
 
 
 def _counted_env(factory):
-    """The training env with TorchRL's `StepCounter` (the value net's t input)."""
-    from torchrl.envs import StepCounter, TransformedEnv
-
-    return TransformedEnv(factory(), StepCounter())
+    """The training env with its step count (the value net's t input), counted by the env
+    itself as TorchRL's `StepCounter` counts (`make_env(step_count=True)`)."""
+    return factory(step_count=True)
 
 
 # ----------------------------------------------------------------------------- algorithm

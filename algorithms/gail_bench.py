@@ -1,24 +1,31 @@
-"""`make bench` (GAIL's update): seconds of one GAIL iteration's update (learned reward, GAE,
-TRPO step, value fit, discriminator step) on a batch of the paper's size (16 rollouts x 1600
-steps), with the value fit's Fisher-vector products on the whole batch and on the default
-share, measured side by side in one run, and the paper budget's wall they imply beside the
-collection rate of `algorithms.collection_bench` when its report is there.
+"""`make bench` (GAIL's iteration): what one iteration at the paper's settings (16 rollouts x
+1600 steps over `workers` collector processes) costs against the physics it simulates.
 
-The update runs in the main process while the collector processes wait, so its seconds add
-to every iteration's collection. Writes outputs/bench/gail.json.
+- The collection: GAIL's policy and collector at the paper's batch, with the step count made
+  by the env (as GAIL collects) and by TorchRL's `StepCounter` transform (as it collected
+  before), taking turns; beside them the raw MuJoCo substeps of the same number of control
+  steps split over the same processes (an expert stretch of the carrying phase replayed).
+- The update (learned reward, GAE, TRPO step, value fit, discriminator step) on a synthetic
+  batch of that size, with the value fit's Fisher-vector products on the whole batch and on
+  the default share, taking turns.
+
+The update runs in the main process while the collector processes wait, so the iteration is
+their sum; the paper budget's wall follows from it (without evaluations). Writes
+outputs/bench/gail.json.
 """
 from __future__ import annotations
 
 import argparse
-import json
+import functools
 import time
-from pathlib import Path
 
 import torch
 from tensordict import TensorDict
 
 from algorithms.bench import _algo
+from algorithms.common.collectors import process_collector
 from algorithms.config import algo_config
+from algorithms.gail import _counted_env
 from bimanual.machine import machine, write_report
 
 
@@ -54,38 +61,93 @@ def update_seconds(variants: dict, rollouts: int, steps: int, repeats: int) -> d
     return best
 
 
+def _transform_counted(factory):
+    """The training env as GAIL built it before the env counted its own steps."""
+    from torchrl.envs import StepCounter, TransformedEnv
+
+    return TransformedEnv(factory(), StepCounter())
+
+
+def collection_seconds(rollouts: int, steps: int, workers: int, repeats: int) -> dict:
+    """Best-of-`repeats` seconds per collected batch for each way of counting steps (the two
+    collectors taking turns), and the raw physics of as many control steps over `workers`."""
+    from bimanual import make_env
+    from bimanual.bench import RecordedStretch
+    from bimanual.config import load_env_config
+    from bimanual.demos import default_start_demos
+
+    cfg = load_env_config("zero_noise", ["num_start_states=2"])
+    demos = default_start_demos(cfg, progress=False)
+    factory = functools.partial(make_env, cfg, num_envs=rollouts // workers, horizon=steps,
+                                demos=demos, progress=False)
+    actor = _algo("gail", torch.device("cpu"))[0]._cpu_actor()
+    collectors = {label: process_collector([functools.partial(wrap, factory)] * workers, actor,
+                                           frames_per_batch=rollouts * steps)
+                  for label, wrap in (("collect_step_count_in_env", _counted_env),
+                                      ("collect_step_count_transform", _transform_counted))}
+    iterators = {}
+    for label, col in collectors.items():
+        col.set_seed(0)
+        iterators[label] = iter(col)
+        next(iterators[label])  # warm-up: worker start, first-call allocations
+    best = {label: float("inf") for label in collectors}
+    for r in range(repeats):
+        for label, col in collectors.items():
+            col.set_seed(1 + r)  # the same episodes for both
+            t0 = time.perf_counter()
+            next(iterators[label])
+            best[label] = min(best[label], time.perf_counter() - t0)
+    for col in collectors.values():
+        col.shutdown()
+    stretch = RecordedStretch(make_env(cfg, seed=0, demos=demos, progress=False), 400, 300)
+    raw = min(stretch.raw() for _ in range(repeats))
+    best["physics"] = rollouts * steps * raw / workers
+    return best
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--out", default="outputs/bench/gail.json")
-    p.add_argument("--collection", default="outputs/bench/collection.json",
-                   help="collection_bench's report, for the per-iteration projection")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--steps", type=int, default=1600, help="steps per rollout (the training "
+                   "horizon; fewer for a quick look: the per-iteration figures shrink with it)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     cfg = algo_config("gail", "paper")
-    rollouts, steps = cfg.rollouts_per_iteration, 1600
+    rollouts, steps, workers = cfg.rollouts_per_iteration, args.steps, cfg.workers
+    collect = collection_seconds(rollouts, steps, workers, max(2, args.repeats - 1))
+    for label, s in collect.items():
+        print(f"{label:28s} {s:6.2f} s per iteration ({rollouts} x {steps} steps, "
+              f"{workers} processes)", flush=True)
     variants = {"vf_fisher_whole_batch": {"vf_fvp_fraction": 1.0},
                 f"vf_fisher_share_{cfg.vf_fvp_fraction:g}": {}}
     seconds = update_seconds(variants, rollouts, steps, args.repeats)
     for label, s in seconds.items():
         print(f"{label:28s} update {s:6.2f} s per iteration ({rollouts} x {steps} steps)",
               flush=True)
-    res = {"update_s": {k: round(v, 3) for k, v in seconds.items()},
-           "speedup": round(seconds["vf_fisher_whole_batch"]
-                            / seconds[f"vf_fisher_share_{cfg.vf_fvp_fraction:g}"], 2)}
-    collection = Path(args.collection)
-    if collection.exists():
-        rates = json.loads(collection.read_text()).get("results", {})
-        rate = rates.get("collect_2proc_steps_per_s")
-        if rate:
-            collect_s = rollouts * steps / rate
-            res["collect_s_at_bench_rate"] = round(collect_s, 3)
-            res["paper_budget_h"] = {k: round(cfg.iterations * (collect_s + v) / 3600, 1)
-                                     for k, v in seconds.items()}
+    share = f"vf_fisher_share_{cfg.vf_fvp_fraction:g}"
+    now = collect["collect_step_count_in_env"]
+    iteration = {"collect_s": now, "update_s": seconds[share]}
+    res = {"collect_s": {k: round(v, 3) for k, v in collect.items()},
+           "collect_over_physics": round(now / collect["physics"], 2),
+           "step_count_speedup": round(collect["collect_step_count_transform"] / now, 3),
+           "update_s": {k: round(v, 3) for k, v in seconds.items()},
+           "vf_fisher_speedup": round(seconds["vf_fisher_whole_batch"] / seconds[share], 2),
+           "iteration_s": round(sum(iteration.values()), 3),
+           "iteration_over_physics": round(sum(iteration.values()) / collect["physics"], 2),
+           "paper_budget_h": round(cfg.iterations * sum(iteration.values()) / 3600, 1),
+           "paper_budget_h_physics_alone": round(cfg.iterations * collect["physics"] / 3600, 1)}
+    print(f"iteration {res['iteration_s']:.2f} s = {res['iteration_over_physics']:.1f} x its "
+          f"physics; the paper's {cfg.iterations} iterations: {res['paper_budget_h']} h "
+          f"(physics alone: {res['paper_budget_h_physics_alone']} h)", flush=True)
     write_report({"results": res, "machine": machine(), "threads": 1,
-                  "note": "one GAIL update on a synthetic batch of the paper's size, variants "
-                          "alternated in one run (best of repeats); paper_budget_h adds the "
-                          "collection at collection_bench's 2-process rate, without evaluations"},
+                  "settings": {"rollouts": rollouts, "steps": steps, "workers": workers},
+                  "note": "GAIL's collection (its policy, collector and env, the two ways of "
+                          "counting steps taking turns) and one update on a synthetic batch of "
+                          "the paper's size (variants taking turns), best of repeats; physics: "
+                          "raw MuJoCo substeps of as many control steps split over the "
+                          "processes; paper_budget_h: iterations x (collection + update), "
+                          "without evaluations"},
                  args.out)
 
 

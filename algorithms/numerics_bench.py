@@ -33,12 +33,12 @@ def child() -> dict:
     from algorithms.bench import training_rate
     from algorithms.collection_bench import bench_collection
     from bimanual import make_env
-    from bimanual.bench import _Recorded
+    from bimanual.bench import RecordedStretch
 
     torch.set_num_threads(1)
     env = make_env("zero_noise", seed=0, num_envs=10, progress=False,
                    overrides=["num_start_states=2"])
-    rec = _Recorded(env, 60, 300)
+    rec = RecordedStretch(env, 60, 300)
     out = {"env_batched10_ms_per_sim_step": 1e3 * min(rec.stepped() for _ in range(5))}
     out["collect_1proc_steps_per_s"] = bench_collection(
         sims_per_process=8, horizon=200, processes=(1,))["collect_1proc_steps_per_s"]

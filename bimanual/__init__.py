@@ -42,7 +42,8 @@ _register_gymnasium()
 def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = None,
              horizon: int | str = "eval", seed: int | None = None, demos=None,
              overrides: list[str] | None = None, device: str = "cpu", progress: bool = True,
-             expert_labels: bool = False, workers: int = 1, scene: str | None = None):
+             expert_labels: bool = False, workers: int = 1, scene: str | None = None,
+             step_count: bool = False):
     """A TorchRL env of the task at a noise level.
 
     noise: a level name (`env_levels()`) or a ready `EnvConfig`.
@@ -53,6 +54,7 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
         was not given: drawing it fails (`bimanual.env.first_starts` says which are drawn).
     overrides: Hydra-style `key=value` strings on the env config, e.g. ["controller.kp=25"].
     expert_labels: add `expert_action` (the two-stage expert's noisy action) to every output.
+    step_count: add `step_count`, the steps since each row's reset (TorchRL's `StepCounter`).
     workers: step the num_envs simulations in that many processes (`bimanual.parallel`).
     scene: the scene variant (`scene_variants()`) with a level name; default "reference".
     """
@@ -96,7 +98,8 @@ def make_env(noise: str | EnvConfig = "zero_noise", *, num_envs: int | None = No
         from bimanual.parallel import SplitEnv
 
         factory = functools.partial(BimanualEnv, cfg, list(demos), horizon=steps, seed=seed,
-                                    device=device, expert_labels=expert_labels)
+                                    device=device, expert_labels=expert_labels,
+                                    step_count=step_count)
         return SplitEnv(factory, num_envs or 1, workers)
     return BimanualEnv(cfg, list(demos), num_envs=num_envs, horizon=steps, seed=seed,
-                       device=device, expert_labels=expert_labels)
+                       device=device, expert_labels=expert_labels, step_count=step_count)

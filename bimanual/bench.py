@@ -38,7 +38,7 @@ def _side_by_side(a, b, repeats: int) -> tuple[float, float]:
     return min(p[0] for p in pairs), min(p[1] for p in pairs)
 
 
-class _Recorded:
+class RecordedStretch:
     """An env brought to the carrying phase by the expert, plus a recorded stretch of expert
     actions and the controls they produced: env and raw MuJoCo replay the same trajectory."""
 
@@ -107,7 +107,7 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
 
     torch.set_num_threads(1)
     env = make_env("zero_noise", seed=0, progress=False, overrides=["num_start_states=2"])
-    rec = _Recorded(env, steps, warmup)
+    rec = RecordedStretch(env, steps, warmup)
     task, sim, expert = rec.tasks[0], rec.tasks[0].sim, rec.experts[0]
 
     def controller():
@@ -144,7 +144,7 @@ def bench_env(steps: int = 400, repeats: int = 5, warmup: int = 300) -> dict:
     # batched envs, as evaluation and collection use them: per-simulation cost
     for n in (10, 32):
         benv = make_env("zero_noise", seed=0, num_envs=n, progress=False, demos=env.demos)
-        brec = _Recorded(benv, max(50, steps * 4 // n), warmup)
+        brec = RecordedStretch(benv, max(50, steps * 4 // n), warmup)
         braw, benv_s = _side_by_side(brec.raw, brec.stepped, repeats)
         out.update({f"batched{n}_raw_ms_per_sim_step": braw * 1e3,
                     f"batched{n}_env_ms_per_sim_step": benv_s * 1e3,

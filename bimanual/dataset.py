@@ -16,7 +16,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -44,16 +43,12 @@ class DatasetError(ValueError):
 
 
 def code_version() -> str:
-    """The git commit of this checkout (plus '+dirty' when it has changes), or 'unknown'."""
-    root = Path(__file__).resolve().parents[1]
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,
-                              capture_output=True, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               text=True, capture_output=True, timeout=5).stdout.strip()
-        return (head or "unknown") + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    """The git commit of this checkout (plus '+dirty' when its code has changes), or
+    'unknown'."""
+    from bimanual.provenance import git, uncommitted_code
+
+    head = git("rev-parse", "--short", "HEAD")
+    return (head or "unknown") + ("+dirty" if head and uncommitted_code() else "")
 
 
 def dataset_dir(root: str | os.PathLike, env_name: str, split: str, scene: str) -> Path:

@@ -45,19 +45,27 @@ __all__ = ["OriginalDemo", "load_demos", "save_demos", "config_fingerprint", "ge
            "main"]
 
 
+def as_recorded(cfg) -> dict:
+    """An env config as datasets record it: settings added since datasets were first made are
+    left out where they hold the value every earlier dataset had, so the same data gets the
+    same fingerprint and metadata (and identity) as before they existed."""
+    out = dataclasses.asdict(cfg)
+    for group, key, before in SETTINGS_ADDED_SINCE_DATASETS:
+        if out["scene"][group].get(key) == before:
+            del out["scene"][group][key]
+    return out
+
+
 def config_fingerprint(cfg, with_noise: bool = False) -> str:
     """Hash of everything that shapes a demo (scene, controller, task, grip) and, for expert
     datasets, also the expert and the noise: a cache key, and the identity that datasets are
     checked against."""
-    asdict = dataclasses.asdict
-    payload = {k: asdict(getattr(cfg, k)) for k in ("scene", "controller", "task")}
-    for group, key, before in SETTINGS_ADDED_SINCE_DATASETS:  # at that value: as they were
-        if payload["scene"][group].get(key) == before:
-            del payload["scene"][group][key]
+    recorded = as_recorded(cfg)
+    payload = {k: recorded[k] for k in ("scene", "controller", "task")}
     payload["grip"] = [cfg.noise.strong_grip, cfg.noise.strong_grip_factor]
     if with_noise:
-        payload["expert"] = asdict(cfg.expert)
-        payload["noise"] = asdict(cfg.noise)
+        payload["expert"] = recorded["expert"]
+        payload["noise"] = recorded["noise"]
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -264,7 +272,7 @@ def _build_dataset(cfg, split, n, root, originals, seed, workers, imported, prog
     }
     meta = {
         "env": cfg.name, "scene": cfg.scene.variant, "split": split, "fingerprint": fp_data, "demo_fingerprint": fp_demo,
-        "config": dataclasses.asdict(cfg), "seed": seed, "demo_seeds": [demo_seed(seed, split, i) for i in good],
+        "config": as_recorded(cfg), "seed": seed, "demo_seeds": [demo_seed(seed, split, i) for i in good],
         "episode_indices": good, "imported": imported is not None,
         "lengths": [int(len(e["action"])) for e in episodes],
         "returns": [float(np.sum(e["reward"])) for e in episodes],

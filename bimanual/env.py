@@ -7,7 +7,9 @@ batch, not once per simulation.
 
 Keys: `observation` (36, float32), `action` (18), `reward`, `done`/`terminated`/`truncated`,
 `success` (the insertion test), `unstable` (the physics diverged: the episode ends and the next
-reset restores a clean state). The flags are the task's own `QuadInsert.status(horizon)`
+reset restores a clean state); with `step_count=True` also `step_count` (int64, steps since each
+row's reset), counted as TorchRL's `StepCounter` transform counts them, without the transform's
+per-step pass over the TensorDict (GAIL's value net reads it). The flags are the task's own `QuadInsert.status(horizon)`
 (terminated = success or unstable, truncated = horizon reached first); done = either.
 
 Divergence is never a way out: the step on which a simulation becomes unstable is charged the
@@ -64,7 +66,7 @@ def first_starts(seed: np.random.SeedSequence, rows: int, n_demos: int) -> list[
 class BimanualEnv(EnvBase):
     def __init__(self, cfg: EnvConfig, demos: list[OriginalDemo], num_envs: int | None = None,
                  horizon: int | None = None, seed: int | None = None, device: str = "cpu",
-                 expert_labels: bool = False):
+                 expert_labels: bool = False, step_count: bool = False):
         if not any(d is not None for d in demos):
             raise ValueError("BimanualEnv needs at least one original demo to start episodes from")
         batch = torch.Size([num_envs]) if num_envs else torch.Size([])
@@ -92,6 +94,8 @@ class BimanualEnv(EnvBase):
             from bimanual.expert import PathInsertionExpert
             self.experts = [PathInsertionExpert(t) for t in self.tasks]
             self._labels = np.zeros((self.n, ACT_DIM))
+        self.step_count = step_count
+        self._count = np.zeros(self.n, dtype=np.int64)
         self._obs = np.zeros((self.n, OBS_DIM))
         self._rew = np.zeros((self.n, 1))
         # one task.Status per row: terminated, truncated, success, unstable
@@ -109,6 +113,9 @@ class BimanualEnv(EnvBase):
         )
         if self.expert_labels:
             self.observation_spec["expert_action"] = Unbounded((*b, ACT_DIM), dtype=torch.float32)
+        if self.step_count:  # StepCounter's spec: from 0 up, no limit
+            self.observation_spec["step_count"] = Bounded(
+                0, torch.iinfo(torch.int64).max, (*b, 1), dtype=torch.int64)
         self.action_spec = Bounded(-100.0, 100.0, (*b, ACT_DIM), dtype=torch.float32)
         self.reward_spec = Unbounded((*b, 1), dtype=torch.float32)
         flag = lambda: Binary(n=1, shape=(*b, 1), dtype=torch.bool)  # noqa: E731
@@ -147,6 +154,8 @@ class BimanualEnv(EnvBase):
         if self.expert_labels:
             out["expert_action"] = torch.from_numpy(
                 self._labels.astype(np.float32)).reshape(*b, ACT_DIM)
+        if self.step_count:
+            out["step_count"] = torch.from_numpy(self._count.copy()).reshape(*b, 1)
         if self.device.type != "cpu":  # TensorDict moves the entries there
             return TensorDict(out, batch_size=b, device=self.device)
         # every entry is built here on the CPU with the specs' shapes and dtypes: skip checks
@@ -174,6 +183,7 @@ class BimanualEnv(EnvBase):
                                  f"original demos (its data) to roll out beyond the evaluation's")
             self._obs[i] = self.tasks[i].reset(demo)
             self._flags[i] = False
+            self._count[i] = 0
             if self.expert_labels:
                 self.experts[i].reset()
                 self._labels[i] = self.experts[i].act()
@@ -181,6 +191,7 @@ class BimanualEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         actions = validate_action(tensordict["action"].detach().cpu().numpy(), self.n)
+        self._count += 1  # every row, finished ones too, as StepCounter counts
         finished = self._flags[:, 0] | self._flags[:, 1]
         self._rew[finished] = 0.0  # finished and not reset yet: hold still, stay done
         rows = np.flatnonzero(~finished)

@@ -13,7 +13,12 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("torch", "torchrl", "tensordict", "mujoco", "dm-control", "numpy")
 
 
-def _git(*args: str) -> str | None:
+# what counts as the code: everything tracked but `results/` (records and carried checkpoints
+# are data, and a campaign carrying its checkpoint there must not mark a run as edited code)
+CODE_PATHS = (".", ":(exclude)results")
+
+
+def git(*args: str) -> str | None:
     try:
         # no optional locks: concurrent runs of a multirun must not contend for git's index
         out = subprocess.run(["git", "--no-optional-locks", "-C", str(ROOT), *args],
@@ -24,11 +29,18 @@ def _git(*args: str) -> str | None:
     return out.stdout.strip() if out.returncode == 0 else None
 
 
+def uncommitted_code() -> str | None:
+    """`git status` of the tracked code (None outside a git checkout): empty when the code is
+    the commit's."""
+    return git("status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS)
+
+
 def code_version() -> dict:
     """{commit, dirty, packages}: commit and dirty are None outside a git checkout; dirty
-    means tracked files differ from the commit (ignored outputs and data never count)."""
-    commit = _git("rev-parse", "HEAD")
-    status = _git("status", "--porcelain", "--untracked-files=no") if commit else None
+    means tracked code differs from the commit (ignored outputs, data and `results/` never
+    count)."""
+    commit = git("rev-parse", "HEAD")
+    status = uncommitted_code() if commit else None
     packages = {}
     for name in PACKAGES:
         try:

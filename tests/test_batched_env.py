@@ -99,3 +99,22 @@ def test_evaluation_split_over_two_processes(demos):
         env.close()
     with pytest.raises(ValueError, match="multiple of the workers"):
         make_env("zero_noise", demos=demos, num_envs=3, horizon=5, workers=2, progress=False)
+
+
+def test_the_env_counts_steps_as_torchrls_step_counter(demos):
+    """`step_count=True` (GAIL's training env) gives the key TorchRL's `StepCounter` transform
+    would, through episodes that end and auto-reset inside one rollout: same values, dtype and
+    shape, and the rest of the rollout unchanged."""
+    from torchrl.envs import StepCounter, TransformedEnv
+
+    kw = dict(num_envs=2, demos=demos[:1], horizon=15, seed=3)
+    counted = make_env("zero_noise", step_count=True, **kw)
+    transformed = TransformedEnv(make_env("zero_noise", **kw), StepCounter())
+    assert counted.observation_spec["step_count"] == transformed.observation_spec["step_count"]
+    ours, theirs = (env.rollout(40, break_when_any_done=False, auto_reset=True,
+                                policy=lambda td: td.set("action", torch.zeros(2, 18)))
+                    for env in (counted, transformed))
+    assert bool(ours["next", "done"].any())  # the horizon ended episodes mid-rollout
+    assert ours["next", "step_count"].max() == 15 and ours["step_count"].min() == 0
+    for key in theirs.keys(True, True):
+        assert torch.equal(ours[key], theirs[key]), key

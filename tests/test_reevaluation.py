@@ -10,7 +10,7 @@ import pytest
 
 from bimanual import provenance
 from helpers import ROOT, train
-from train_runs import check_results, evaluate
+from train_runs import check_results, evaluate, same_code
 
 
 @pytest.mark.slow
@@ -62,7 +62,7 @@ def test_a_stored_evaluation_that_does_not_reproduce_says_why(data, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     best = tmp_path / "run" / "policy" / "config.json"
     state = json.loads(best.read_text())
-    assert state["code"] == [provenance.code_version()]
+    assert same_code(state["code"], provenance.code_version())
     state["evaluation"]["returns"][0] += 1.0  # a stored number this code does not make
     best.write_text(json.dumps(state))
     e = evaluate([f"run={tmp_path}/run", "name=same_code"])

@@ -26,6 +26,16 @@ def warm(data, tmp_path_factory):
     return data
 
 
+def same_code(recorded: list[dict], here: dict) -> bool:
+    """A record made by this checkout in one stretch: the same commit, edits, libraries and
+    seed scheme, the same numerics mode and CPU (thread counts and the pin's state are the
+    run's own, not this test process's)."""
+    keys = ("commit", "dirty", "packages", "seed_scheme")
+    numerics = lambda v: {k: v["numerics"].get(k) for k in ("mode", "cpu")}  # noqa: E731
+    return (len(recorded) == 1 and all(recorded[0][k] == here[k] for k in keys)
+            and numerics(recorded[0]) == numerics(here))
+
+
 def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     res = json.loads((run_dir / "results.json").read_text())
     assert res["algorithm"] == algo and res["env"] == "zero_noise" and res["demos"] == 2
@@ -36,7 +46,7 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     for e in res["evaluations"]:
         assert set(e) == {"step", "return_mean", "return_se", "success_rate", "env_steps", "wall_s",
                           "train_wall_s", "unstable_episodes", "invalid_rotations", "singular_steps",
-                          "training", "validation", "device"} | (
+                          "training", "validation", "device", "action_change"} | (
             {"mode", "other_mode"} if gaussian else set()) | ({"collection"} if collects else set())
         if gaussian:  # the other action mode, on the same starts: its own numbers per rollout
             om = e["other_mode"]
@@ -55,8 +65,10 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
         assert 0.0 <= e["success_rate"] <= 1.0 and e["env_steps"] > 0
         assert 0 < e["train_wall_s"] <= res["train_wall_s"]
         assert 0 <= e["unstable_episodes"] <= res["rollouts"]
+        assert e["action_change"] >= 0  # the mean step-to-step change of the velocity command
     assert res["best"]["return_mean"] == max(e["return_mean"] for e in res["evaluations"])
     assert res["train_wall_s"] > 0
+    assert res["demos_action_change"] > 0  # the same measure on the demos the run learned from
     walls = [e["train_wall_s"] for e in res["evaluations"]]
     assert walls == sorted(walls) and walls[-1] == res["train_wall_s"]
     assert res["experiment"] == "smoke" and res["sensitivity"] is None and res["study"] is None
@@ -69,7 +81,7 @@ def check_results(run_dir: Path, algo: str, n_evals: int = 2):
     starts = json.loads((run_dir / "starts.json").read_text())  # the evaluation starts, by seed
     assert len(starts["demo_seeds"]) == len(starts["checksums"]) >= 1 and starts["split"] == "train"
     assert (run_dir / "config.yaml").exists() and list((run_dir / "logs").rglob("*.csv"))
-    assert res["code"] == [provenance.code_version()]  # the code and libraries that made it
+    assert same_code(res["code"], provenance.code_version())  # the code and libraries that made it
     assert res["code"][0]["numerics"]["pinned"] is True  # pinned CPU numerics, read back
     if collects:  # every iteration's truth, one entry per logged step
         steps = res["collection"]["step"]
