@@ -282,6 +282,7 @@ env:
       - 0.04
       - 0.04
       - 0.005
+      hole_shape: box_ring
       hole_radius: 0.0055
       ring_pieces: 16
       ring_outer_radius: 0.01
